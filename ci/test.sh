@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# The whole test suite, as CI runs it (the README's test command runs this).
+# Fails when any step fails; pytest's "no tests collected" (exit 5) is a failure too.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+bash ci/setup.sh
+echo "== pytest"
+.venv/bin/python -m pytest "$@"

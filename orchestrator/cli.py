@@ -1,0 +1,53 @@
+"""The one entry point of the project: ``hydrocyl COMMAND ...`` (or ``python -m orchestrator``).
+
+Each command lives in its own module, which provides ``register(subparsers)``; the module adds its
+sub-parser and sets ``func`` (called with the parsed arguments, returns the exit code).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from orchestrator import __version__
+
+# Modules that provide commands, in the order ``--help`` lists them.
+COMMAND_MODULES = (
+)
+
+
+class UserError(Exception):
+    """An error the user can fix (bad input, missing file): printed without a traceback."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hydrocyl",
+        description="Hydraulic cylinder with LuGre friction: plant FMU, adaptive controller, "
+        "reproduction of Tar, Rudas, Bito, Kosuge.",
+    )
+    parser.add_argument("--version", action="version", version=f"hydrocyl {__version__}")
+    subparsers = parser.add_subparsers(title="commands", metavar="COMMAND")
+    for module_name in COMMAND_MODULES:
+        importlib.import_module(module_name).register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "func"):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except UserError as error:
+        print(f"hydrocyl: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hydrocyl: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
