@@ -13,6 +13,7 @@ from orchestrator import __version__
 
 # Modules that provide commands, in the order ``--help`` lists them.
 COMMAND_MODULES = (
+    "orchestrator.bench",
 )
 
 
