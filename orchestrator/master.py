@@ -1,0 +1,170 @@
+"""The co-simulation master: steps the plant FMU every control period and closes the loop.
+
+Per control step k at t_k = k delta: set the disturbance F_d(t_k), read the plant's outputs,
+add the seeded sensor noise, let the controller turn the measurements and the nominal
+trajectory into a valve signal U (eqs. 14-18 and 1-5), set U, and advance the FMU by delta with
+U and F_d held (zero-order hold). Every plant output, the nominal trajectory and the
+controller's signals are recorded at each t_k.
+"""
+from __future__ import annotations
+
+import signal
+import threading
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from orchestrator.controller import Controller
+from orchestrator.paths import DEFAULT_FMU
+from orchestrator.plant import OUTPUTS, FmuPlant, PlantError
+from orchestrator.rough_model import RoughModel
+from orchestrator.scenario import Scenario
+
+NOMINAL = ("y_nom", "v_nom", "a_nom", "jerk_nom")
+NOMINAL_UNITS = ("m", "m/s", "m/s2", "m/s3")
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM arrived during a run."""
+
+
+@dataclass
+class RunResult:
+    """What a closed-loop run recorded, one row per control step (t_k, before the step).
+
+    ``columns`` maps a signal name to its unit; ``data`` holds one array per signal, all of the
+    same length (shorter than planned when the run failed or was interrupted). ``status`` is
+    "completed", "failed" or "interrupted"; ``message`` says why when not completed.
+    """
+
+    scenario: str
+    mode: str
+    noisy: bool
+    columns: dict[str, str]
+    data: dict[str, np.ndarray]
+    status: str = "completed"
+    message: str = ""
+    plant_messages: list[str] = field(default_factory=list)
+
+    @property
+    def steps(self) -> int:
+        return len(self.data["time"])
+
+
+@contextmanager
+def _stop_on_signals():
+    """Turn SIGINT and SIGTERM into Interrupted while a run is stepping, so the loop can keep
+    what it recorded; handlers are installed only in the main thread (signal's rule)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Interrupted(signal.Signals(signum).name)
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def simulate(scenario: Scenario, *, mode: str | None = None, noisy: bool = False,
+             fmu: str | Path = DEFAULT_FMU, progress: bool = False) -> RunResult:
+    """Run one closed-loop scenario and return what it recorded.
+
+    mode overrides the scenario's controller mode ("none", "fixed", "varying"); noisy applies
+    the scenario's seeded sensor noise. A plant failure or an interrupt ends the run early with
+    everything recorded up to then (see RunResult.status).
+    """
+    if mode is not None:
+        scenario = scenario.with_mode(mode)
+    settings = scenario.controller
+    delta = settings.delta
+    steps = int(round(scenario.duration / delta))
+    times = np.arange(steps) * delta
+    trajectory = scenario.trajectory
+    nominal = np.column_stack(trajectory.evaluate_array(times))
+    disturbance = np.asarray(scenario.disturbance.force(times), dtype=float)
+    noise = _sensor_noise(scenario, steps) if noisy else np.zeros((steps, 3))
+    controller = Controller(settings, RoughModel(scenario.rough_model_parameters()))
+    use_analytic_jerk = settings.jerk_source == "analytic"
+
+    signals = Controller.SIGNALS
+    outputs = np.full((steps, len(OUTPUTS)), np.nan)
+    recorded = np.full((steps, len(signals)), np.nan)
+    status, message, done = "completed", "", 0
+    plant = FmuPlant(fmu, scenario.plant_overrides(), scenario.variables)
+    bar = _progress_bar(steps, f"{scenario.name} {settings.mode}", progress)
+    try:
+        with _stop_on_signals():
+            for k in range(steps):
+                t = times[k]
+                plant.set_inputs(0.0 if k == 0 else recorded[k - 1, -1], disturbance[k])
+                measured = plant.outputs()
+                outputs[k] = measured
+                y_n, v_n, a_n, j_n = nominal[k]
+                dy, dv, da = noise[k]
+                U = controller.step(measured[0] + dy, measured[1] + dv, measured[2] + da,
+                                    measured[4], measured[5], y_n, v_n, a_n, j_n,
+                                    measured[3] if use_analytic_jerk else None)
+                recorded[k] = [getattr(controller, name) for name in signals]
+                plant.set_inputs(U, disturbance[k])
+                plant.step(t, delta)
+                done = k + 1
+                if bar is not None and done % 100 == 0:
+                    bar.update(100)
+    except PlantError as error:
+        status, message = "failed", str(error)
+    except Interrupted as error:
+        status, message = "interrupted", f"interrupted by {error}"
+    finally:
+        if bar is not None:
+            bar.close()
+        plant_messages = list(plant.messages)
+        plant.close()
+
+    # A step that failed recorded its measurements before the failure: keep them.
+    kept = done if status == "completed" else min(steps, done + (status == "failed"))
+    columns = {"time": "s"}
+    data = {"time": times[:kept]}
+    for i, name in enumerate(OUTPUTS):
+        columns[name] = _UNITS[name]
+        data[name] = outputs[:kept, i]
+    columns["F_d"] = "N"
+    data["F_d"] = disturbance[:kept]
+    for i, name in enumerate(NOMINAL):
+        columns[name] = NOMINAL_UNITS[i]
+        data[name] = nominal[:kept, i]
+    for i, name in enumerate(signals):
+        columns[name] = Controller.SIGNAL_UNITS[name]
+        data[name] = recorded[:kept, i]
+    return RunResult(scenario=scenario.name, mode=settings.mode, noisy=noisy, columns=columns,
+                     data=data, status=status, message=message, plant_messages=plant_messages)
+
+
+def _sensor_noise(scenario: Scenario, steps: int) -> np.ndarray:
+    """Seeded white noise on (y, v, a), one row per step; the same seed gives the same run."""
+    noise = scenario.noise
+    rng = np.random.default_rng(noise.seed)
+    std = np.array([noise.position_std, noise.velocity_std, noise.acceleration_std])
+    return rng.standard_normal((steps, 3)) * std
+
+
+def _progress_bar(steps: int, label: str, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+    # disable=None: shown on a terminal only, silent in logs and pipes.
+    return tqdm(total=steps, desc=label, unit="step", unit_scale=True, disable=None, leave=False)
+
+
+def _plant_units() -> dict[str, str]:
+    from hydrocyl_models.parameters import units
+    return units()
+
+
+_UNITS = _plant_units()

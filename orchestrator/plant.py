@@ -1,0 +1,166 @@
+"""The plant as the master loop sees it: an FMI 2.0 co-simulation FMU, driven through fmpy by
+variable name.
+
+Any FMU with the plant's inputs and outputs can stand in for ours: a mapping renames the
+plant's variables (the names of models/plant.toml) to the FMU's. The per-step calls go straight
+to the FMI functions with preallocated ctypes buffers, since fmpy's convenience wrappers build
+new arrays on every call.
+"""
+from __future__ import annotations
+
+import ctypes
+import shutil
+from collections import deque
+from pathlib import Path
+
+import fmpy
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
+                       fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2LastSuccessfulTime, fmi2Real, fmi2ValueReference, fmi2True)
+from fmpy.logging import addLoggerProxy
+
+from orchestrator.cli import UserError
+
+OUTPUTS = ("y", "v", "a", "jerk", "p_A", "p_B", "F_f", "z")
+INPUTS = ("U", "F_d")
+STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+class PlantError(Exception):
+    """The plant FMU refused a call or failed a step; ``time`` is where it stopped (s)."""
+
+    def __init__(self, message: str, time: float | None = None):
+        super().__init__(message)
+        self.time = time
+
+
+class FmuPlant:
+    """One instance of a plant FMU, initialized and ready to step.
+
+    ``parameters`` (plant names, SI units) are set before initialization; ``variables`` maps
+    plant names to the FMU's variable names where they differ. ``messages`` keeps the FMU's
+    recent log messages (warnings and errors), newest last.
+    """
+
+    def __init__(self, fmu_path: str | Path, parameters: dict[str, float],
+                 variables: dict[str, str] | None = None, tolerance: float | None = None,
+                 start_time: float = 0.0):
+        fmu_path = Path(fmu_path)
+        if not fmu_path.exists():
+            raise UserError(f"no FMU at {fmu_path} (build it with 'hydrocyl build-fmu')")
+        self.messages: deque[str] = deque(maxlen=200)
+        mapping = dict(variables or {})
+        description = fmpy.read_model_description(str(fmu_path))
+        if description.coSimulation is None:
+            raise UserError(f"{fmu_path} is not a co-simulation FMU")
+        by_name = {v.name: v for v in description.modelVariables}
+
+        def reference(name: str) -> int:
+            fmu_name = mapping.get(name, name)
+            if fmu_name not in by_name:
+                raise UserError(f"{fmu_path}: has no variable {fmu_name!r}"
+                                + (f" (mapped from {name!r})" if fmu_name != name else ""))
+            return by_name[fmu_name].valueReference
+
+        output_refs = [reference(n) for n in OUTPUTS]
+        input_refs = [reference(n) for n in INPUTS]
+        parameter_refs = [reference(n) for n in parameters]
+
+        self._unzip_dir = fmpy.extract(str(fmu_path))
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        addLoggerProxy(ctypes.byref(self._callbacks))
+        self._fmu = FMU2Slave(guid=description.guid, unzipDirectory=self._unzip_dir,
+                              modelIdentifier=description.coSimulation.modelIdentifier,
+                              instanceName="plant")
+        self._instantiated = False
+        try:
+            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            self._instantiated = True
+            self._fmu.setDebugLogging(True, ["logStatusWarning", "logStatusDiscard",
+                                             "logStatusError", "logStatusFatal"])
+            self._fmu.setupExperiment(tolerance=tolerance, startTime=start_time)
+            self._fmu.enterInitializationMode()
+            if parameters:
+                self._fmu.setReal(parameter_refs, [float(v) for v in parameters.values()])
+            self._fmu.exitInitializationMode()
+        except FMICallException as error:
+            self.close()
+            raise PlantError(f"the plant FMU refused its initialization: {error}"
+                             + self._last_messages()) from None
+        except Exception:
+            self.close()
+            raise
+
+        n_out, n_in = len(output_refs), len(input_refs)
+        self._output_refs = (fmi2ValueReference * n_out)(*output_refs)
+        self._output_values = (fmi2Real * n_out)()
+        self._input_refs = (fmi2ValueReference * n_in)(*input_refs)
+        self._input_values = (fmi2Real * n_in)()
+        self._n_out, self._n_in = n_out, n_in
+        self._component = self._fmu.component
+        self._get_real = self._fmu._functions["fmi2GetReal"]
+        self._set_real = self._fmu._functions["fmi2SetReal"]
+        self._do_step = self._fmu._functions["fmi2DoStep"]
+
+    def _log(self, component, instance_name, status, category, message):
+        label = STATUS_LABELS[status] if 0 <= status < len(STATUS_LABELS) else str(status)
+        self.messages.append(f"[{label}] {message.decode('utf-8', 'replace')}")
+
+    def _last_messages(self) -> str:
+        if not self.messages:
+            return ""
+        return "\nplant log:\n  " + "\n  ".join(list(self.messages)[-5:])
+
+    def outputs(self) -> ctypes.Array:
+        """The outputs (y, v, a, jerk, p_A, p_B, F_f, z) at the current time, SI units.
+        The returned buffer is reused by the next call."""
+        status = self._get_real(self._component, self._output_refs, self._n_out, self._output_values)
+        if status > 1:
+            raise PlantError(f"fmi2GetReal returned {STATUS_LABELS[status]}" + self._last_messages())
+        return self._output_values
+
+    def set_inputs(self, valve_signal: float, disturbance_force: float) -> None:
+        """Set U (1) and F_d (N), held over the next step."""
+        values = self._input_values
+        values[0] = valve_signal
+        values[1] = disturbance_force
+        status = self._set_real(self._component, self._input_refs, self._n_in, values)
+        if status > 1:
+            raise PlantError(f"fmi2SetReal(U={valve_signal}, F_d={disturbance_force}) returned "
+                             f"{STATUS_LABELS[status]}" + self._last_messages())
+
+    def step(self, time: float, step_size: float) -> None:
+        """Advance from ``time`` by ``step_size`` (s); raises PlantError on discard or error."""
+        status = self._do_step(self._component, time, step_size, fmi2True)
+        if status > 1:
+            reached = time
+            if status == 2:  # discard: the FMU says how far it got
+                value = fmi2Real()
+                if self._fmu._functions["fmi2GetRealStatus"](
+                        self._component, fmi2LastSuccessfulTime, ctypes.byref(value)) == 0:
+                    reached = value.value
+            raise PlantError(f"the plant FMU returned {STATUS_LABELS[status]} from fmi2DoStep "
+                             f"at t = {time:.6g} s" + self._last_messages(), time=reached)
+
+    def close(self) -> None:
+        """Terminate and free the instance, and remove the extracted FMU."""
+        if getattr(self, "_instantiated", False):
+            try:
+                self._fmu.fmi2Terminate(self._fmu.component)
+            except FMICallException:
+                pass
+            self._fmu.freeInstance()
+            self._instantiated = False
+        if getattr(self, "_unzip_dir", None):
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            self._unzip_dir = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,110 @@
+"""``hydrocyl reproduce``: the paper's three studies (Figs. 1-3), each in all three modes,
+noise-free and with the scenario's seeded sensor noise; figures laid out like the paper's and a
+Markdown table comparing the modes."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from tqdm import tqdm
+
+from orchestrator.master import simulate
+from orchestrator.paths import DEFAULT_FMU
+from orchestrator.plots import paper_figure
+from orchestrator.results import write_json
+from orchestrator.run import write_run
+from orchestrator.scenario import MODES, load_scenario
+
+SCENARIOS = ("fig1", "fig2", "fig3")
+RUN_MODES = ("varying", "fixed", "none")
+# (metric key, column heading, factor from SI to the shown unit)
+TABLE_COLUMNS = (
+    ("position_error_rms_m", "RMS e [mm]", 1e3),
+    ("position_error_max_m", "max abs e [mm]", 1e3),
+    ("final_position_error_m", "final abs e [mm]", 1e3),
+    ("velocity_error_rms_m_per_s", "RMS e' [mm/s]", 1e3),
+    ("friction_rms_N", "RMS F_f [N]", 1.0),
+    ("friction_total_variation_N", "TV F_f [N]", 1.0),
+    ("valve_total_variation", "TV U", 1.0),
+    ("time_in_saturation_s", "saturated [s]", 1.0),
+)
+# Which mode "won" is judged on these, lower is better.
+VERDICT_METRICS = (("position_error_rms_m", "RMS position error"),
+                   ("friction_total_variation_N", "total variation of the friction force"))
+
+
+def reproduce(out: Path, fmu: Path = DEFAULT_FMU, scenarios=SCENARIOS) -> dict:
+    """Run everything, write figures, runs and tables into ``out``; return the summary."""
+    out.mkdir(parents=True, exist_ok=True)
+    runs_dir = out / "runs"
+    summary: dict = {}
+    jobs = [(name, noisy, mode) for name in scenarios for noisy in (False, True) for mode in RUN_MODES]
+    with tqdm(total=len(jobs), desc="reproduce", unit="run", disable=None) as bar:
+        for name in scenarios:
+            scenario = load_scenario(name)
+            for noisy in (False, True):
+                series = {}
+                for mode in RUN_MODES:
+                    bar.set_postfix_str(f"{name} {mode}{' noisy' if noisy else ''}")
+                    result = simulate(scenario, mode=mode, noisy=noisy, fmu=fmu, progress=True)
+                    _, _, info = write_run(scenario, result, runs_dir)
+                    if result.status != "completed":
+                        tqdm.write(f"{name} {mode}: {result.status}: {result.message}")
+                    summary.setdefault(name, {}).setdefault("noisy" if noisy else "noise_free", {})[mode] = info
+                    series[mode] = result.data
+                    bar.update(1)
+                suffix = "_noisy" if noisy else ""
+                noise_note = (f", sensor noise (acceleration {scenario.noise.acceleration_std:g} m/s2 rms)"
+                              if noisy else ", noise-free")
+                paper_figure(scenario, series, out / f"{name}{suffix}.png",
+                             title=(scenario.figure.title or name) + noise_note)
+    write_json(summary, out / "summary.json")
+    table = markdown_tables(summary)
+    (out / "results.md").write_text(table)
+    return summary
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.4g}"
+
+
+def markdown_tables(summary: dict) -> str:
+    lines = []
+    for name, conditions in summary.items():
+        lines.append(f"### {name}\n")
+        lines.append("| noise | mode | status | " + " | ".join(h for _, h, _ in TABLE_COLUMNS) + " |")
+        lines.append("|---|---|---|" + "---|" * len(TABLE_COLUMNS))
+        for condition, runs in conditions.items():
+            for mode, info in runs.items():
+                m = info["metrics"]
+                cells = [_fmt(m[key] * factor) for key, _, factor in TABLE_COLUMNS]
+                lines.append(f"| {condition.replace('_', '-')} | {mode} | {info['status']} | " + " | ".join(cells) + " |")
+        lines.append("")
+        for condition, runs in conditions.items():
+            for key, label in VERDICT_METRICS:
+                ranked = sorted(runs, key=lambda mode: runs[mode]["metrics"][key])
+                values = ", ".join(f"{mode} {_fmt(runs[mode]['metrics'][key])}" for mode in ranked)
+                lines.append(f"- {condition.replace('_', '-')}, lowest {label}: **{ranked[0]}** ({values})")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "reproduce", help="reproduce the paper's Figs. 1-3: all scenarios, all modes, figures and tables",
+        description="Run the paper's three studies (models/scenarios/fig1..3) in the modes "
+        f"{', '.join(MODES)}, noise-free and with each scenario's seeded sensor noise. Writes "
+        "OUT/figN.png and OUT/figN_noisy.png (left column varying, right fixed, rows as in the "
+        "paper's captions), OUT/results.md (the comparison table), OUT/summary.json and every "
+        "run's CSV and metrics in OUT/runs/.")
+    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
+    parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"the plant FMU (default: {DEFAULT_FMU})")
+    parser.set_defaults(func=main)
+
+
+def main(args) -> int:
+    summary = reproduce(args.out, args.fmu)
+    print((args.out / "results.md").read_text())
+    print(f"figures, tables and runs written to {args.out}/")
+    failed = [(n, c, m) for n, cs in summary.items() for c, rs in cs.items() for m, i in rs.items()
+              if i["status"] != "completed"]
+    return 1 if failed else 0
