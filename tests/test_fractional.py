@@ -59,7 +59,7 @@ def test_weights_of_a_constant_jerk_give_its_caputo_derivative():
 def test_agrees_with_the_analytic_caputo_derivative_of_a_power(k, beta):
     """y = t^k from t = 0 with the whole history in memory: D^(2+beta) t^k
     = Gamma(k+1)/Gamma(k-1-beta) t^(k-2-beta). The jerk samples are what the controller sees
-    by default, backward differences of the acceleration over each step; the error shrinks at
+    by default, backward differences of the acceleration over each step; the error shrinks
     with delta as delta^(2-beta), and vanishes for k = 3, whose jerk is constant."""
     t = 0.02
     analytic = math.gamma(k + 1) / math.gamma(k - 1 - beta) * t ** (k - 2 - beta)
