@@ -161,12 +161,16 @@ class Controller:
         """U to apply over the next period from the measurements at t_k (m, m/s, m/s^2, Pa, Pa),
         the nominal trajectory at t_k (m, m/s, m/s^2, m/s^3) and, for jerk_source "analytic",
         the measured jerk (m/s^3)."""
+        # Python floats: numpy scalars (rows of the master loop's arrays) are several times
+        # slower in this scalar arithmetic and would end up in the histories.
+        y, v, a, p_A, p_B = float(y), float(v), float(a), float(p_A), float(p_B)
         P, D, I = self.gains
-        desired = jerk_nom - P * (v - v_nom) - D * (a - a_nom) - I * (y - y_nom)
+        desired = (float(jerk_nom) - P * (v - float(v_nom)) - D * (a - float(a_nom))
+                   - I * (y - float(y_nom)))
         if self.settings.jerk_source == "analytic":
             if jerk_measured is None:
                 raise ValueError("jerk_source 'analytic' needs jerk_measured at every step")
-            observed = jerk_measured
+            observed = float(jerk_measured)
         else:
             previous = self._previous_acceleration
             observed = 0.0 if previous is None else (a - previous) / self.settings.delta
