@@ -22,9 +22,9 @@ same way: observed (newest j_r,k), desired (newest j_d,k), commanded (newest j_c
 
 First step. There is no previous acceleration: the loop takes the plant to have been at rest
 before t_0 (the nominal trajectories start at rest), so a_{-1} = a_0 and j_r,0 = 0 (or the
-analytic jerk), and j_c,-1 = 0 with zero histories. Then eq. 1 yields j_c,0 = j_d,0 exactly (an
-observed 0 for a commanded 0 is the identity pair), so the first command is the rough model's
-own answer; ||S_0 - I|| is reported as computed.
+analytic jerk), and j_c,-1 = 0 with zero histories. With j_r,0 = 0 eq. 1 then yields
+j_c,0 = j_d,0 exactly (an observed 0 for a commanded 0 is the identity pair), so the first
+command is the rough model's own answer; ||S_0 - I|| is reported as computed.
 
 Valve saturation (anti-windup). The history of commanded jerks (the input side of f) holds the
 jerk the rough model expects from the U actually sent: equal to j_c,k unless U saturated, so the
@@ -42,8 +42,7 @@ general matrices there).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
-from typing import Any, Mapping
+from dataclasses import dataclass
 
 from orchestrator.fractional import AdaptiveOrder, History, fractional_value
 from orchestrator.pid import check_poles, pid_gains
@@ -119,15 +118,6 @@ class ControllerSettings:
     def memory_steps(self) -> int:
         """T/delta, the number of jerks in eqs. 17-18."""
         return round(self.memory / self.delta)
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> "ControllerSettings":
-        """Settings from a mapping; ValueError naming an unknown setting."""
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - names)
-        if unknown:
-            raise ValueError(f"unknown controller setting(s) {', '.join(unknown)} (known: {', '.join(sorted(names))})")
-        return cls(**values)
 
 
 class Controller:

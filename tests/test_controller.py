@@ -238,9 +238,3 @@ def test_default_settings_are_the_documented_ones():
 def test_bad_settings_are_named(settings, name):
     with pytest.raises(ValueError, match=rf"^{name} ="):
         ControllerSettings(**settings)
-
-
-def test_settings_from_mapping_name_unknown_keys():
-    assert ControllerSettings.from_mapping({"mode": "fixed", "dummy": 20.0}) == ControllerSettings(mode="fixed", dummy=20.0)
-    with pytest.raises(ValueError, match="unknown controller setting.*memory_ms"):
-        ControllerSettings.from_mapping({"memory_ms": 20})
