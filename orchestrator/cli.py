@@ -13,7 +13,10 @@ from orchestrator import __version__
 
 # Modules that provide commands, in the order ``--help`` lists them.
 COMMAND_MODULES = (
+    "orchestrator.run",
+    "orchestrator.reproduce",
     "orchestrator.bench",
+    "orchestrator.build_fmu",
 )
 
 

@@ -1,0 +1,92 @@
+/* The paper's plant, eqs. 6-13, plus the end stops of DESIGN.md section 2. SI units. */
+#include <math.h>
+
+#include "model.h"
+
+/* sgn(0) = 0, so |v| and the Stribeck curve have the one-sided slopes 0 at v = 0. */
+static double sgn(double x) { return (double)((x > 0.0) - (x < 0.0)); }
+
+/* sgn(d) sqrt|d|: the turbulent orifice flow of eq. 10. */
+static double signed_sqrt(double d) { return d >= 0.0 ? sqrt(d) : -sqrt(-d); }
+
+typedef struct {
+    double dx[N_STATES];
+    double g;           /* Stribeck curve g(v), N (eq. 12) */
+    double F_f;         /* eq. 13 */
+    int stop_active;    /* the end-stop contact pushes (its law is not clipped) */
+} Rates;
+
+static void rates(const ModelVariables *p, const double x[N_STATES], Rates *r) {
+    const double y = x[STATE_Y], v = x[STATE_V], p_A = x[STATE_P_A], p_B = x[STATE_P_B];
+    const double z = x[STATE_Z];
+    const double U = fmin(fmax(p->U, -p->U_max), p->U_max);  /* the valve saturates */
+    const double A_B = p->A_A / p->phi;
+    const double V_A = p->V_pipeA + p->A_A * y;               /* eq. 9 */
+    const double V_B = p->V_pipeB + A_B * (p->H - y);
+    /* eq. 10: U >= 0 connects A to the pump and B to the tank, U < 0 the other way round */
+    const double a1 = U >= 0.0 ? signed_sqrt(p->p_0 - p_A) : signed_sqrt(p_A - p->p_r);
+    const double a2 = U >= 0.0 ? signed_sqrt(p_B - p->p_r) : signed_sqrt(p->p_0 - p_B);
+    double F_stop = 0.0, dz;
+    int i;
+
+    r->stop_active = 0;
+    if (y < 0.0) {
+        F_stop = -p->k_stop * y - p->d_stop * v;
+        r->stop_active = F_stop > 0.0;
+        F_stop = fmax(F_stop, 0.0);  /* a contact only pushes */
+    } else if (y > p->H) {
+        F_stop = -p->k_stop * (y - p->H) - p->d_stop * v;
+        r->stop_active = F_stop < 0.0;
+        F_stop = fmin(F_stop, 0.0);
+    }
+    r->g = p->F_C + p->F_S * exp(-fabs(v) / p->v_s);          /* eq. 12 */
+    dz = v - p->sigma_0 * fabs(v) * z / r->g;
+    r->F_f = p->sigma_0 * z + p->sigma_1 * dz + p->F_v * v;   /* eq. 13 */
+
+    r->dx[STATE_Y] = v;
+    r->dx[STATE_V] = ((p_A - p_B / p->phi) * p->A_A - r->F_f - p->F_d + F_stop) / p->m; /* eq. 6 */
+    r->dx[STATE_P_A] = p->E_oil / V_A * (-p->A_A * v + p->B_v * p->K_v * a1 * U);      /* eq. 7 */
+    r->dx[STATE_P_B] = p->E_oil / V_B * (A_B * v - p->B_v * p->K_v * a2 * U);          /* eq. 8 */
+    r->dx[STATE_Z] = dz;
+    if (!(V_A > 0.0 && V_B > 0.0))
+        for (i = 0; i < N_STATES; i++) r->dx[i] = NAN;
+}
+
+void model_derivatives(const ModelVariables *p, const double x[N_STATES], double dx[N_STATES]) {
+    Rates r;
+    int i;
+    rates(p, x, &r);
+    for (i = 0; i < N_STATES; i++) dx[i] = r.dx[i];
+}
+
+/* jerk = d/dt of eq. 6 with F_d held constant: chain rule through p_A, p_B (eqs. 7, 8), the
+ * friction of eqs. 12-13 and the end-stop law. */
+void model_algebraics(const ModelVariables *p, const double x[N_STATES], ModelAlgebraics *out) {
+    const double v = x[STATE_V], z = x[STATE_Z];
+    Rates r;
+    double a, dz, s, d_abs_v, dg, d_w, ddz, dF_f, dF_stop = 0.0;
+
+    rates(p, x, &r);
+    a = r.dx[STATE_V];
+    dz = r.dx[STATE_Z];
+    s = sgn(v);
+    d_abs_v = s * a;
+    dg = -(p->F_S / p->v_s) * exp(-fabs(v) / p->v_s) * s * a;
+    /* w = |v| z / g(v), so dz/dt = v - sigma_0 w */
+    d_w = (d_abs_v * z + fabs(v) * dz) / r.g - fabs(v) * z * dg / (r.g * r.g);
+    ddz = a - p->sigma_0 * d_w;
+    dF_f = p->sigma_0 * dz + p->sigma_1 * ddz + p->F_v * a;
+    if (r.stop_active) dF_stop = -p->k_stop * v - p->d_stop * a;
+
+    out->a = a;
+    out->jerk = ((r.dx[STATE_P_A] - r.dx[STATE_P_B] / p->phi) * p->A_A - dF_f + dF_stop) / p->m;
+    out->F_f = r.F_f;
+}
+
+void model_state_scales(const ModelVariables *p, double scale[N_STATES]) {
+    scale[STATE_Y] = p->H;
+    scale[STATE_V] = 1.0;
+    scale[STATE_P_A] = p->p_0;
+    scale[STATE_P_B] = p->p_0;
+    scale[STATE_Z] = (p->F_C + p->F_S) / p->sigma_0;
+}

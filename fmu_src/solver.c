@@ -1,0 +1,173 @@
+/* Dormand-Prince 5(4) (Hairer, Norsett, Wanner, Solving ODEs I, Table II.5.2), local
+ * extrapolation, FSAL, PI step-size control and the initial step size guess of DOPRI5. */
+#include <float.h>
+#include <math.h>
+
+#include "solver.h"
+
+/* step-size controller of DOPRI5: safety factor, bounds of the step-size ratio, PI exponents */
+#define SAFETY 0.9
+#define FACTOR_MIN 0.2
+#define FACTOR_MAX 10.0
+#define BETA 0.04
+#define ALPHA (0.2 - 0.75 * BETA)
+#define ERROR_FLOOR 1e-4
+
+/* (the nodes c_i are not needed: between communication points the system is autonomous) */
+static const double
+    a21 = 1.0 / 5.0,
+    a31 = 3.0 / 40.0, a32 = 9.0 / 40.0,
+    a41 = 44.0 / 45.0, a42 = -56.0 / 15.0, a43 = 32.0 / 9.0,
+    a51 = 19372.0 / 6561.0, a52 = -25360.0 / 2187.0, a53 = 64448.0 / 6561.0,
+    a54 = -212.0 / 729.0,
+    a61 = 9017.0 / 3168.0, a62 = -355.0 / 33.0, a63 = 46732.0 / 5247.0, a64 = 49.0 / 176.0,
+    a65 = -5103.0 / 18656.0,
+    a71 = 35.0 / 384.0, a73 = 500.0 / 1113.0, a74 = 125.0 / 192.0, a75 = -2187.0 / 6784.0,
+    a76 = 11.0 / 84.0,
+    /* fifth-order solution minus the embedded fourth-order one */
+    e1 = 71.0 / 57600.0, e3 = -71.0 / 16695.0, e4 = 71.0 / 1920.0, e5 = -17253.0 / 339200.0,
+    e6 = 22.0 / 525.0, e7 = -1.0 / 40.0;
+
+static int all_finite(const double x[N_STATES]) {
+    int i;
+    for (i = 0; i < N_STATES; i++)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
+static void evaluate(const SolverProblem *problem, SolverStatistics *statistics,
+                     const double x[N_STATES], double dx[N_STATES]) {
+    problem->rhs(problem->rhs_context, x, dx);
+    statistics->rhs_evaluations += 1.0;
+}
+
+/* Root mean square of err scaled by atol + rtol * max(|x0|, |x1|), per state. */
+static double error_norm(const SolverProblem *problem, const double x0[N_STATES],
+                         const double x1[N_STATES], const double err[N_STATES]) {
+    double sum = 0.0;
+    int i;
+    for (i = 0; i < N_STATES; i++) {
+        const double scale = problem->atol[i] + problem->rtol * fmax(fabs(x0[i]), fabs(x1[i]));
+        const double e = err[i] / scale;
+        sum += e * e;
+    }
+    return sqrt(sum / N_STATES);
+}
+
+/* The starting step size guess of DOPRI5 (Hairer et al., section II.4). */
+static double initial_step(const SolverProblem *problem, SolverStatistics *statistics,
+                           const double x[N_STATES], const double f0[N_STATES], double h_max) {
+    double x1[N_STATES], f1[N_STATES], norm_x = 0.0, norm_f = 0.0, norm_df = 0.0, h, h1, d;
+    int i;
+    for (i = 0; i < N_STATES; i++) {
+        const double scale = problem->atol[i] + problem->rtol * fabs(x[i]);
+        norm_x += (x[i] / scale) * (x[i] / scale);
+        norm_f += (f0[i] / scale) * (f0[i] / scale);
+    }
+    h = (norm_f <= 1e-10 || norm_x <= 1e-10) ? 1e-6 : 0.01 * sqrt(norm_x / norm_f);
+    h = fmin(h, h_max);
+    for (i = 0; i < N_STATES; i++) x1[i] = x[i] + h * f0[i];
+    evaluate(problem, statistics, x1, f1);
+    for (i = 0; i < N_STATES; i++) {
+        const double scale = problem->atol[i] + problem->rtol * fabs(x[i]);
+        norm_df += ((f1[i] - f0[i]) / scale) * ((f1[i] - f0[i]) / scale);
+    }
+    d = fmax(sqrt(norm_df) / h, sqrt(norm_f));
+    h1 = (d <= 1e-15 || !isfinite(d)) ? fmax(1e-6, 1e-3 * h) : pow(0.01 / d, 0.2);
+    return fmin(fmin(100.0 * h, h1), h_max);
+}
+
+SolverStatus solver_integrate(const SolverProblem *problem, SolverMemory *memory,
+                              SolverStatistics *statistics, double *t, double t_end,
+                              double x[N_STATES]) {
+    double k1[N_STATES], k2[N_STATES], k3[N_STATES], k4[N_STATES], k5[N_STATES], k6[N_STATES],
+        k7[N_STATES], xs[N_STATES], x_new[N_STATES], err[N_STATES];
+    double h = memory->h;
+    unsigned long attempts = 0;
+    int last_rejected = 0, last_non_finite = 0, i;
+
+    if (!(*t < t_end)) return SOLVER_OK;
+    evaluate(problem, statistics, x, k1);
+    if (!all_finite(k1)) return SOLVER_NON_FINITE;
+    if (!(h > 0.0)) h = initial_step(problem, statistics, x, k1, t_end - *t);
+
+    while (*t < t_end) {
+        const double remaining = t_end - *t;
+        /* finish the interval in one step when that stretches the step by at most 1 %, so no
+           sliver of a step is left at the communication point */
+        const int final = 1.01 * h >= remaining;
+        const double h_step = final ? remaining : h;
+        double norm;
+
+        if (attempts++ >= problem->max_steps) return SOLVER_TOO_MANY_STEPS;
+        /* (a final step may be tiny: what is left of the interval after rounding) */
+        if (!final && h <= 16.0 * DBL_EPSILON * fmax(fabs(*t), 1.0))
+            return last_non_finite ? SOLVER_NON_FINITE : SOLVER_STEP_SIZE_UNDERFLOW;
+
+        for (i = 0; i < N_STATES; i++) xs[i] = x[i] + h_step * a21 * k1[i];
+        evaluate(problem, statistics, xs, k2);
+        for (i = 0; i < N_STATES; i++) xs[i] = x[i] + h_step * (a31 * k1[i] + a32 * k2[i]);
+        evaluate(problem, statistics, xs, k3);
+        for (i = 0; i < N_STATES; i++)
+            xs[i] = x[i] + h_step * (a41 * k1[i] + a42 * k2[i] + a43 * k3[i]);
+        evaluate(problem, statistics, xs, k4);
+        for (i = 0; i < N_STATES; i++)
+            xs[i] = x[i] + h_step * (a51 * k1[i] + a52 * k2[i] + a53 * k3[i] + a54 * k4[i]);
+        evaluate(problem, statistics, xs, k5);
+        for (i = 0; i < N_STATES; i++)
+            xs[i] = x[i] + h_step * (a61 * k1[i] + a62 * k2[i] + a63 * k3[i] + a64 * k4[i]
+                                     + a65 * k5[i]);
+        evaluate(problem, statistics, xs, k6);
+        for (i = 0; i < N_STATES; i++)
+            x_new[i] = x[i] + h_step * (a71 * k1[i] + a73 * k3[i] + a74 * k4[i] + a75 * k5[i]
+                                        + a76 * k6[i]);
+        evaluate(problem, statistics, x_new, k7);
+        for (i = 0; i < N_STATES; i++)
+            err[i] = h_step * (e1 * k1[i] + e3 * k3[i] + e4 * k4[i] + e5 * k5[i] + e6 * k6[i]
+                               + e7 * k7[i]);
+        norm = error_norm(problem, x, x_new, err);
+
+        if (!isfinite(norm) || !all_finite(k7)) {
+            /* e.g. the piston left the model's range inside the step: retry a smaller step */
+            h = h_step * FACTOR_MIN;
+            last_rejected = last_non_finite = 1;
+            statistics->rejected += 1.0;
+            continue;
+        }
+        last_non_finite = 0;
+        if (norm <= 1.0) {
+            const double ratio = pow(norm, ALPHA) / pow(memory->error_previous, BETA) / SAFETY;
+            double h_new = h_step / fmax(1.0 / FACTOR_MAX, fmin(1.0 / FACTOR_MIN, ratio));
+            if (last_rejected) h_new = fmin(h_new, h_step);
+            /* a final step cut short to meet t_end says nothing against the step size proposed
+               before it */
+            if (final && h_step < h) h_new = fmax(h_new, h);
+            memory->error_previous = fmax(norm, ERROR_FLOOR);
+            *t = final ? t_end : *t + h_step;
+            for (i = 0; i < N_STATES; i++) {
+                x[i] = x_new[i];
+                k1[i] = k7[i];
+            }
+            h = h_new;
+            last_rejected = 0;
+            statistics->steps += 1.0;
+            if (problem->observer) problem->observer(problem->observer_context, *t, x);
+        } else {
+            h = h_step / fmin(1.0 / FACTOR_MIN, pow(norm, ALPHA) / SAFETY);
+            last_rejected = 1;
+            statistics->rejected += 1.0;
+        }
+        memory->h = h;
+    }
+    return SOLVER_OK;
+}
+
+const char *solver_status_text(SolverStatus status) {
+    switch (status) {
+    case SOLVER_OK: return "ok";
+    case SOLVER_STEP_SIZE_UNDERFLOW: return "step size underflow";
+    case SOLVER_NON_FINITE: return "non-finite state or derivative";
+    case SOLVER_TOO_MANY_STEPS: return "too many steps";
+    }
+    return "unknown solver status";
+}

@@ -1,0 +1,47 @@
+/* Embedded error-controlled integrator: Dormand-Prince 5(4) with a PI step-size controller
+ * (Hairer, Norsett, Wanner, Solving ODEs I, section II.4 and the DOPRI5 code). The system is
+ * autonomous between communication points (inputs are held constant there). */
+#ifndef SOLVER_H
+#define SOLVER_H
+
+#include "model.h"
+
+typedef void (*SolverRhs)(const void *context, const double x[N_STATES], double dx[N_STATES]);
+/* Called after every accepted step with the new time and state. */
+typedef void (*SolverObserver)(void *context, double t, const double x[N_STATES]);
+
+typedef struct {
+    SolverRhs rhs;
+    const void *rhs_context;
+    SolverObserver observer;
+    void *observer_context;
+    double rtol;
+    double atol[N_STATES];   /* absolute, in each state's unit */
+    unsigned long max_steps; /* per solver_integrate call */
+} SolverProblem;
+
+/* What carries over from one call to the next (part of the FMU state). */
+typedef struct {
+    double h;              /* proposed next step size, s; 0 = choose one */
+    double error_previous; /* last accepted error norm, for the PI controller */
+} SolverMemory;
+
+typedef struct {
+    double steps, rejected, rhs_evaluations; /* counters, doubles so they never wrap */
+} SolverStatistics;
+
+typedef enum {
+    SOLVER_OK,
+    SOLVER_STEP_SIZE_UNDERFLOW,
+    SOLVER_NON_FINITE,
+    SOLVER_TOO_MANY_STEPS
+} SolverStatus;
+
+/* Integrate x from *t to t_end. On failure *t and x hold the last accepted time and state. */
+SolverStatus solver_integrate(const SolverProblem *problem, SolverMemory *memory,
+                              SolverStatistics *statistics, double *t, double t_end,
+                              double x[N_STATES]);
+
+const char *solver_status_text(SolverStatus status);
+
+#endif
