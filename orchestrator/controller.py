@@ -177,14 +177,19 @@ class Controller:
             self._desired_history.push(desired)
             self._observed_history.push(observed)
             commanded_history = self._commanded_history.values
-            weights = order.weights
-            scale = dummy * order.total
-            fractional_desired = fractional_value(weights, self._desired_history.values)
-            fractional_observed = fractional_value(weights, self._observed_history.values)
-            deformed = deformed_input_1d(fractional_desired, fractional_observed,
-                                         fractional_value(weights, commanded_history), scale)
-            commanded = (deformed - fractional_value(order.tail, commanded_history)) / weights[0]
             beta = order.beta
+            if beta == 1.0:
+                # Eq. 17's weights are the identity: the derivatives are the newest jerks.
+                fractional_desired, fractional_observed, scale = desired, observed, dummy
+                commanded = deformed_input_1d(desired, observed, commanded_history[0], dummy)
+            else:
+                weights = order.weights
+                scale = dummy * order.total
+                fractional_desired = fractional_value(weights, self._desired_history.values)
+                fractional_observed = fractional_value(weights, self._observed_history.values)
+                deformed = deformed_input_1d(fractional_desired, fractional_observed,
+                                             fractional_value(weights, commanded_history), scale)
+                commanded = (deformed - fractional_value(order.tail, commanded_history)) / weights[0]
             distance = deformation_distance_1d(fractional_desired, fractional_observed, scale)
         U, delivered = self.rough_model.valve_signal_and_jerk(commanded, y, v, p_A, p_B)
         self._previous_commanded = delivered
