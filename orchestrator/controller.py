@@ -27,8 +27,9 @@ j_c,0 = j_d,0 exactly (an observed 0 for a commanded 0 is the identity pair), so
 command is the rough model's own answer; ||S_0 - I|| is reported as computed.
 
 Valve saturation (anti-windup). The history of commanded jerks (the input side of f) holds the
-jerk the rough model expects from the U actually sent: equal to j_c,k unless U saturated, so the
-deformation does not keep growing an input the valve cannot deliver.
+jerk the rough model expects from the U actually sent: equal to j_c,k unless U saturated (or no
+valve signal gives j_c,k, see RoughModel.valve_signal_and_jerk), so the deformation does not keep
+growing an input the valve cannot deliver.
 
 Signals after each step, as attributes (SIGNALS, units in SIGNAL_UNITS): jerk_desired j_d,k,
 jerk_observed j_r,k, jerk_commanded j_c,k (before saturation), beta (1 outside "varying"),

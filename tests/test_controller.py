@@ -121,6 +121,24 @@ def test_adaptation_learns_a_static_map_with_the_documented_timing():
         assert controller.S_minus_I_norm < 1e-9
 
 
+@pytest.mark.parametrize("mode", ["fixed", "varying"])
+def test_saturation_does_not_wind_up_the_deformation(mode):
+    """A plant that delivers what the rough model expects, asked for 50 ms for a jerk beyond
+    the valve's reach: once the request is reachable again, the command follows at once."""
+    rough = RoughModel()
+    state = (0.25, 0.0, 2e6, 4e6)
+    controller = Controller(ControllerSettings(mode=mode, jerk_source="analytic"), rough)
+    observed = 0.0
+    for k in range(120):
+        request = 1e5 if k < 50 else 30.0
+        U = controller.step(*state[:2], 0.0, *state[2:], 0.25, 0.0, 0.0, request, jerk_measured=observed)
+        observed = rough.jerk_of(U, *state)
+        if k < 50:
+            assert U == rough.U_max
+    assert controller.jerk_commanded == pytest.approx(30.0, rel=1e-9)
+    assert observed == pytest.approx(30.0, rel=1e-9)
+
+
 def test_varying_step_agrees_with_the_general_functions():
     """The specialised per-step path against eqs. 1-5 and 17-18 built from the general-n
     matrices, caputo_weights and a direct sign count."""
