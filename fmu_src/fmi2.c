@@ -311,14 +311,15 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
         inst->logging_on = inst->callbacks.logger != NULL;
         for (j = 0; j < N_CATEGORIES; j++) inst->category_on[j] = 0;
     }
+    for (i = 0; i < nCategories; i++)
+        for (j = 0; j < N_CATEGORIES; j++)
+            if (categories[i] && strcmp(categories[i], category_names[j]) == 0)
+                inst->category_on[j] = loggingOn != fmi2False;
+    /* (after the settings took effect, so that the warning goes where they say) */
     for (i = 0; i < nCategories; i++) {
         int found = 0;
-        for (j = 0; j < N_CATEGORIES; j++) {
-            if (categories[i] && strcmp(categories[i], category_names[j]) == 0) {
-                inst->category_on[j] = loggingOn != fmi2False;
-                found = 1;
-            }
-        }
+        for (j = 0; j < N_CATEGORIES; j++)
+            found |= categories[i] && strcmp(categories[i], category_names[j]) == 0;
         if (!found)
             status = warn(inst, "fmi2SetDebugLogging: unknown log category %s",
                           categories[i] ? categories[i] : "NULL");

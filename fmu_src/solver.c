@@ -65,6 +65,7 @@ static double initial_step(const SolverProblem *problem, SolverStatistics *stati
         norm_f += (f0[i] / scale) * (f0[i] / scale);
     }
     h = (norm_f <= 1e-10 || norm_x <= 1e-10) ? 1e-6 : 0.01 * sqrt(norm_x / norm_f);
+    if (!isfinite(h)) h = 1e-6; /* scales overflowed: tolerances far below the state's size */
     h = fmin(h, h_max);
     for (i = 0; i < N_STATES; i++) x1[i] = x[i] + h * f0[i];
     evaluate(problem, statistics, x1, f1);
@@ -127,7 +128,7 @@ SolverStatus solver_integrate(const SolverProblem *problem, SolverMemory *memory
                                + e7 * k7[i]);
         norm = error_norm(problem, x, x_new, err);
 
-        if (!isfinite(norm) || !all_finite(k7)) {
+        if (!all_finite(x_new) || !all_finite(k7)) {
             /* e.g. the piston left the model's range inside the step: retry a smaller step */
             h = h_step * FACTOR_MIN;
             last_rejected = last_non_finite = 1;

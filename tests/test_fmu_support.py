@@ -9,6 +9,7 @@ from pathlib import Path
 
 import fmpy
 from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
                        fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
                        free)
@@ -82,8 +83,11 @@ class Plant:
         return self.fmu.getReal([self.vr[name] for name in names or OUTPUTS])
 
     def step(self, h: float) -> int:
-        """doStep from the current time; returns the FMI status (OK, WARNING or DISCARD)."""
-        status = self.fmu.fmi2DoStep(self.fmu.component, self.time, h, 1)
+        """doStep from the current time; returns the FMI status (fmpy raises above WARNING)."""
+        try:
+            status = self.fmu.fmi2DoStep(self.fmu.component, self.time, h, 1)
+        except FMICallException as failure:
+            status = failure.status
         self.time += h
         return status
 
