@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib
 
 BENCH_MODULES = (
+    "orchestrator.bench_loop",
 )
 
 

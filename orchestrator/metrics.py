@@ -2,7 +2,9 @@
 
 All errors are e = y - y_nom (m) and v - v_nom (m/s); total variation is sum |x_{k+1} - x_k|,
 the measure of how hectic a signal is; time in saturation counts the control periods in which
-the commanded |U| reached the plant's bound U_max.
+the commanded |U| reached the plant's bound U_max. With the paper's gamma = 2.5e-4, eq. 18 gives
+beta just below 1 unless the observed jerk's signs balance, when it drops to about 0.5; the
+fraction of periods with beta < 0.9 counts those drops.
 """
 from __future__ import annotations
 
@@ -46,7 +48,7 @@ def compute_metrics(result: RunResult, U_max: float) -> dict:
         "friction_total_variation_N": _total_variation(d["F_f"]),
         "valve_total_variation": _total_variation(d["U"]),
         "time_in_saturation_s": float(np.count_nonzero(saturated) * delta) if result.steps else 0.0,
-        "beta": _stats(d["beta"]) | {"fraction_below_1": float(np.mean(d["beta"] < 1)) if result.steps else float("nan")},
+        "beta": _stats(d["beta"]) | {"fraction_below_0_9": float(np.mean(d["beta"] < 0.9)) if result.steps else float("nan")},
         "S_minus_I_norm": _stats(d["S_minus_I_norm"]),
         "min_pressure_Pa": float(min(np.min(d["p_A"]), np.min(d["p_B"]))) if result.steps else float("nan"),
     }

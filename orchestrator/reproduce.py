@@ -14,7 +14,7 @@ from orchestrator.results import write_json
 from orchestrator.run import write_run
 from orchestrator.scenario import MODES, load_scenario
 
-SCENARIOS = ("fig1", "fig2", "fig3")
+SCENARIOS = ("fig1", "fig2", "fig3", "stiff_friction")
 RUN_MODES = ("varying", "fixed", "none")
 # (metric key, column heading, factor from SI to the shown unit)
 TABLE_COLUMNS = (

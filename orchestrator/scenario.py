@@ -20,11 +20,10 @@ from hydrocyl_models import parameters
 from orchestrator.cli import UserError
 from orchestrator.controller import ControllerSettings
 from orchestrator.disturbance import Disturbance
+from orchestrator.rough_model import ROUGH_MODEL_PARAMETERS
 from orchestrator.trajectory import trajectory_from_settings
 
 SCENARIO_DIR = Path(parameters.__file__).with_name("scenarios")
-ROUGH_MODEL_PARAMETERS = ("m", "A_A", "phi", "H", "V_pipeA", "V_pipeB", "E_oil", "B_v", "K_v",
-                          "p_0", "p_r", "U_max")
 FIGURE_ROWS = ("tracking", "tracking_error", "phase", "phase_zoom", "p_A", "p_B", "friction",
                "S_minus_I_norm", "U", "beta")
 MODES = ("none", "fixed", "varying")
