@@ -27,10 +27,11 @@ TABLE_COLUMNS = (
     ("valve_total_variation", "TV U", 1.0),
     ("time_in_saturation_s", "saturated [s]", 1.0),
 )
-# Which mode "won" is judged on these, lower is better.
-VERDICT_METRICS = (("position_error_rms_m", "RMS position error"),
-                   ("friction_total_variation_N", "total variation of the friction force"))
-
+# Which mode "won" is judged on these, lower is better: (metric key, what it is, unit shown,
+# factor from SI). Two modes within TIE of each other are reported as a tie.
+VERDICT_METRICS = (("position_error_rms_m", "RMS position error", "mm", 1e3),
+                   ("friction_total_variation_N", "total variation of the friction force", "N", 1.0))
+TIE = 0.01
 
 def reproduce(out: Path, fmu: Path = DEFAULT_FMU, scenarios=SCENARIOS) -> dict:
     """Run everything, write figures, runs and tables into ``out``; return the summary."""
@@ -80,12 +81,20 @@ def markdown_tables(summary: dict) -> str:
                 lines.append(f"| {condition.replace('_', '-')} | {mode} | {info['status']} | " + " | ".join(cells) + " |")
         lines.append("")
         for condition, runs in conditions.items():
-            for key, label in VERDICT_METRICS:
-                ranked = sorted(runs, key=lambda mode: runs[mode]["metrics"][key])
-                values = ", ".join(f"{mode} {_fmt(runs[mode]['metrics'][key])}" for mode in ranked)
-                lines.append(f"- {condition.replace('_', '-')}, lowest {label}: **{ranked[0]}** ({values})")
+            for key, label, unit, factor in VERDICT_METRICS:
+                lines.append(f"- {condition.replace('_', '-')}, {label}: " + verdict(runs, key, unit, factor))
         lines.append("")
     return "\n".join(lines)
+
+
+def verdict(runs: dict, key: str, unit: str, factor: float) -> str:
+    """'**varying** lowest (varying 0.1 mm, fixed 0.3 mm, none 1 mm)', or a tie of the best two."""
+    ranked = sorted(runs, key=lambda mode: runs[mode]["metrics"][key])
+    values = [runs[mode]["metrics"][key] for mode in ranked]
+    listing = ", ".join(f"{mode} {_fmt(value * factor)} {unit}" for mode, value in zip(ranked, values))
+    if len(ranked) > 1 and values[1] - values[0] <= TIE * abs(values[1]):
+        return f"**{ranked[0]}** and **{ranked[1]}** tie within {TIE:.0%} ({listing})"
+    return f"**{ranked[0]}** lowest ({listing})"
 
 
 def register(subparsers) -> None:
