@@ -7,3 +7,5 @@ cd "$(dirname "$0")/.."
 bash ci/setup.sh
 echo "== pytest"
 .venv/bin/python -m pytest "$@"
+echo "== memory check of the plant FMU"
+bash ci/memcheck.sh

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Memory check of the plant FMU: the C driver tests/c/fmu_loop.c dlopens the built binary and
+# loops over instantiate / initialize / step / get / FMU states / serialize / errors / free under
+# valgrind; any memory error or leak fails. Usage: ci/memcheck.sh [FMU] [LOOPS]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+fmu=${1:-build/HydraulicCylinderLuGre.fmu}
+loops=${2:-20}
+if ! command -v valgrind >/dev/null; then
+    echo "== installing valgrind"
+    if [ "$(id -u)" -eq 0 ]; then
+        apt-get update -qq && apt-get install -y -qq valgrind
+    else
+        sudo apt-get update -qq && sudo apt-get install -y -qq valgrind
+    fi
+fi
+
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+.venv/bin/python -m zipfile -e "$fmu" "$work/fmu"
+fmi_headers=$(.venv/bin/python -c 'import fmpy, pathlib; print(pathlib.Path(fmpy.__file__).parent / "c-code")')
+gcc -std=c99 -O1 -g -Wall -Wextra -Wpedantic -Werror -I "$work/fmu/sources" -I "$fmi_headers" \
+    tests/c/fmu_loop.c -o "$work/fmu_loop" -ldl -lm
+echo "== valgrind over $loops instantiate/step/state/free loops of $fmu"
+valgrind --quiet --leak-check=full --error-exitcode=1 \
+    "$work/fmu_loop" "$work/fmu/binaries/linux64/HydraulicCylinderLuGre.so" "$loops"
