@@ -15,6 +15,7 @@ from orchestrator import __version__
 COMMAND_MODULES = (
     "orchestrator.run",
     "orchestrator.reproduce",
+    "orchestrator.sweep",
     "orchestrator.bench",
     "orchestrator.build_fmu",
 )
