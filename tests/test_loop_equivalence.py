@@ -1,0 +1,141 @@
+"""Speed changes nothing else: the closed loop gives the numbers it gave before it was optimised.
+
+tests/data/loop_reference.npz was recorded by the loop as it stood before the speed work (commit
+6cfdb1b), for the paper's three scenarios and stiff_friction in every mode, noise-free and noisy
+(24 runs). Per run and column of RunResult.data it holds 16 evenly spaced samples and the mean,
+RMS, minimum and maximum over the whole run, and one SHA-256 digest of every column's bytes.
+
+Two checks:
+- Identical. Where the platform's numerics match the recording (same FMU binary, the same
+  nominal and disturbance arrays from numpy, same Python minor version and C library: Python
+  3.12 made sum() of floats compensated, the C library provides pow and gamma), the digest of
+  every run must match: the loop reproduces the reference bit for bit. Elsewhere this check is
+  skipped, saying why.
+- Close. Everywhere, every sample and statistic must agree within 1e-9 of the column's largest
+  magnitude in the reference. Why that tolerance: moving the whole nominal trajectory by one
+  unit in the last place (what a different libm or vectorised numpy exp/sin does) moves every
+  column of every run by at most 1.2e-11 of its largest magnitude (measured on the recording
+  machine), so 1e-9 leaves a margin of about 100 for rounding differences, while a change of the
+  loop itself (a step out of place, another sign branch, a changed gain) moves the numbers by
+  many orders more.
+
+After a deliberate change to the plant, the scenarios or the controller, record a new reference
+with ``.venv/bin/python tests/test_loop_equivalence.py --write`` and say so in the commit.
+"""
+import hashlib
+import platform
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator.master import simulate
+from orchestrator.paths import DEFAULT_FMU
+from orchestrator.scenario import load_scenario
+
+REFERENCE = Path(__file__).with_name("data") / "loop_reference.npz"
+SCENARIOS = ("fig1", "fig2", "fig3", "stiff_friction")
+MODES = ("none", "fixed", "varying")
+RUNS = [(name, mode, noisy) for name in SCENARIOS for mode in MODES for noisy in (False, True)]
+SAMPLES = 16
+TOLERANCE = 1e-9
+# Computed before the loop starts (numpy's exp, sin, cos): they reveal the platform's numerics.
+INPUT_COLUMNS = ("time", "y_nom", "v_nom", "a_nom", "jerk_nom", "F_d")
+
+pytestmark = pytest.mark.skipif(not DEFAULT_FMU.exists(), reason="the FMU is built by ci/setup.sh")
+
+
+def run_key(name: str, mode: str, noisy: bool) -> str:
+    return f"{name}/{mode}/{'noisy' if noisy else 'quiet'}"
+
+
+def digest(data: dict, columns) -> str:
+    h = hashlib.sha256()
+    for column in columns:
+        h.update(column.encode())
+        h.update(np.ascontiguousarray(data[column], dtype="<f8").tobytes())
+    return h.hexdigest()
+
+
+def summary(data: dict) -> np.ndarray:
+    """One row per column: the samples, then mean, RMS, min, max over the run."""
+    steps = len(data["time"])
+    rows = np.linspace(0, steps - 1, SAMPLES).round().astype(int)
+    return np.array([np.concatenate([values[rows], [np.mean(values), np.sqrt(np.mean(values ** 2)),
+                                                    np.min(values), np.max(values)]])
+                     for values in data.values()])
+
+
+def scales(data: dict) -> np.ndarray:
+    """Each column's largest magnitude over the run."""
+    return np.array([np.max(np.abs(values)) for values in data.values()])
+
+
+def platform_fingerprint() -> str:
+    """The FMU's binaries, the Python minor version and the C library."""
+    h = hashlib.sha256()
+    with zipfile.ZipFile(DEFAULT_FMU) as fmu:
+        for name in sorted(n for n in fmu.namelist() if n.startswith("binaries/")):
+            h.update(name.encode())
+            h.update(fmu.read(name))
+    h.update(f"{sys.version_info[:2]} {platform.machine()} {platform.libc_ver()}".encode())
+    return h.hexdigest()
+
+
+def record() -> dict[str, np.ndarray]:
+    arrays = {"fingerprint": np.array(platform_fingerprint())}
+    for name, mode, noisy in RUNS:
+        result = simulate(load_scenario(name), mode=mode, noisy=noisy)
+        assert result.status == "completed", result.message
+        key = run_key(name, mode, noisy)
+        arrays[key + "/digest"] = np.array(digest(result.data, result.data))
+        arrays[key + "/inputs"] = np.array(digest(result.data, INPUT_COLUMNS))
+        arrays[key + "/columns"] = np.array(list(result.data))
+        arrays[key + "/summary"] = summary(result.data)
+        arrays[key + "/scale"] = scales(result.data)
+    return arrays
+
+
+@pytest.fixture(scope="module")
+def reference():
+    with np.load(REFERENCE) as stored:
+        return {k: stored[k] for k in stored.files}
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {run_key(*run): simulate(load_scenario(run[0]), mode=run[1], noisy=run[2]) for run in RUNS}
+
+
+@pytest.mark.parametrize("run", RUNS, ids=[run_key(*r) for r in RUNS])
+def test_the_loop_gives_the_reference_numbers(reference, runs, run):
+    key = run_key(*run)
+    result = runs[key]
+    assert result.status == "completed", result.message
+    assert list(result.data) == list(reference[key + "/columns"])
+    gaps = np.abs(summary(result.data) - reference[key + "/summary"])
+    bounds = TOLERANCE * reference[key + "/scale"]
+    for column, gap, bound in zip(result.data, gaps, bounds):
+        assert np.all(gap <= bound), (f"{key} {column}: off by {gap.max():.3g} (allowed {bound:.3g}) "
+                                      f"at summary entries {np.nonzero(gap > bound)[0]}")
+
+
+@pytest.mark.parametrize("run", RUNS, ids=[run_key(*r) for r in RUNS])
+def test_the_loop_is_identical_where_the_numerics_match(reference, runs, run):
+    key = run_key(*run)
+    result = runs[key]
+    if str(reference["fingerprint"]) != platform_fingerprint():
+        pytest.skip("FMU binary, Python minor version or C library differ from the recording")
+    if digest(result.data, INPUT_COLUMNS) != str(reference[key + "/inputs"]):
+        pytest.skip("numpy's nominal or disturbance arrays differ in the last bits from the recording")
+    assert digest(result.data, result.data) == str(reference[key + "/digest"])
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        sys.exit(f"usage: {sys.argv[0]} --write   (records {REFERENCE} from the loop as it is now)")
+    REFERENCE.parent.mkdir(exist_ok=True)
+    np.savez_compressed(REFERENCE, **record())
+    print(f"wrote {REFERENCE} ({REFERENCE.stat().st_size} bytes)")
