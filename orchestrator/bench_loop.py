@@ -1,10 +1,16 @@
 """``hydrocyl bench loop``: the closed loop against bare FMU stepping, side by side in one run.
 
 Bare stepping makes the same FMU calls per control period as the master loop (set the inputs,
-read the outputs, set the inputs, doStep), replaying the valve signal that a closed-loop run
-recorded, so that the plant's solver does the same work; the difference is the controller and
-the loop's bookkeeping. The repetitions are interleaved and the fastest of each is kept, the
-usual defence against a shared, noisy machine.
+read the outputs, set the inputs, doStep), replaying the valve signal that a closed-loop run in
+the same mode recorded, so that the plant's solver does the same work; the difference is the
+controller and the loop's bookkeeping.
+
+Both are timed two ways. Stepping: the loop over the control periods alone, after construction
+(the master loop times it inside ``ClosedLoop.run``), the per-step cost that bounds a study of
+many runs. Per run: everything, set-up included (for bare stepping: instantiating and freeing the
+FMU; for the closed loop: that plus the nominal, disturbance and noise arrays, the controller,
+and assembling the result). The repetitions are interleaved and the fastest of each quantity is
+kept, the usual defence against a shared, noisy machine.
 """
 from __future__ import annotations
 
@@ -12,17 +18,20 @@ import json
 import time
 from pathlib import Path
 
-from orchestrator.master import simulate
+from orchestrator.master import ClosedLoop
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.plant import FmuPlant
 from orchestrator.scenario import MODES, load_scenario
 
 
-def bare_stepping(scenario, valve_signals, disturbance, fmu: Path) -> float:
-    """Seconds for stepping the plant through the run with recorded inputs, no controller."""
+def bare_stepping(scenario, valve_signals, disturbance, fmu: Path) -> tuple[float, float]:
+    """(set-up, stepping) seconds for the plant stepped through the run with recorded inputs
+    (U, F_d per control step), no controller; set-up is instantiating plus freeing the FMU."""
     delta = scenario.controller.delta
-    with FmuPlant(fmu, scenario.plant_overrides(), scenario.variables) as plant:
-        start = time.perf_counter()
+    start = time.perf_counter()
+    plant = FmuPlant(fmu, scenario.plant_overrides(), scenario.variables)
+    try:
+        ready = time.perf_counter()
         previous = 0.0
         for k, (U, F_d) in enumerate(zip(valve_signals, disturbance)):
             plant.set_inputs(previous, F_d)
@@ -30,33 +39,56 @@ def bare_stepping(scenario, valve_signals, disturbance, fmu: Path) -> float:
             plant.set_inputs(U, F_d)
             plant.step(k * delta, delta)
             previous = U
-        return time.perf_counter() - start
+        stepped = time.perf_counter()
+    finally:
+        plant.close()
+    return (ready - start) + (time.perf_counter() - stepped), stepped - ready
 
 
-def bench_loop(scenario_name: str = "fig1", repeats: int = 3, fmu: Path = DEFAULT_FMU) -> dict:
+def closed_loop(scenario, mode: str, noisy: bool, fmu: Path) -> tuple[float, float]:
+    """(set-up, stepping) seconds of one closed-loop run, as simulate() does it."""
+    start = time.perf_counter()
+    loop = ClosedLoop(scenario, mode=mode, noisy=noisy, fmu=fmu)
+    result = loop.run()
+    total = time.perf_counter() - start
+    if result.status != "completed":
+        raise RuntimeError(f"the closed loop ({mode}) did not complete: {result.message}")
+    return total - loop.stepping_seconds, loop.stepping_seconds
+
+
+def bench_loop(scenario_name: str = "fig1", repeats: int = 3, fmu: Path = DEFAULT_FMU,
+               noisy: bool = False) -> dict:
     scenario = load_scenario(scenario_name)
     delta = scenario.controller.delta
-    reference = simulate(scenario, mode="varying", fmu=fmu)
-    if reference.status != "completed":
-        raise RuntimeError(f"the closed loop did not complete: {reference.message}")
-    steps = reference.steps
-    valve = [float(u) for u in reference.data["U"]]
-    disturbance = [float(f) for f in reference.data["F_d"]]
-    best = {"bare": float("inf")} | {mode: float("inf") for mode in MODES}
-    for _ in range(repeats):
-        best["bare"] = min(best["bare"], bare_stepping(scenario, valve, disturbance, fmu))
-        for mode in MODES:
-            start = time.perf_counter()
-            simulate(scenario, mode=mode, fmu=fmu)
-            best[mode] = min(best[mode], time.perf_counter() - start)
-
-    def entry(seconds):
-        return {"us_per_step": seconds / steps * 1e6, "realtime_factor": steps * delta / seconds}
-
-    report = {"scenario": scenario.name, "steps": steps, "control_period_s": delta,
-              "repeats": repeats, "bare": entry(best["bare"]), "modes": {}}
+    inputs = {}
     for mode in MODES:
-        report["modes"][mode] = entry(best[mode]) | {"ratio_to_bare": best[mode] / best["bare"]}
+        reference = ClosedLoop(scenario, mode=mode, noisy=noisy, fmu=fmu).run()
+        if reference.status != "completed":
+            raise RuntimeError(f"the closed loop ({mode}) did not complete: {reference.message}")
+        inputs[mode] = ([float(u) for u in reference.data["U"]],
+                        [float(f) for f in reference.data["F_d"]])
+    steps = len(inputs[MODES[0]][0])
+    best = {(kind, mode): [float("inf"), float("inf")] for kind in ("bare", "loop") for mode in MODES}
+    for _ in range(repeats):
+        for mode in MODES:
+            for kind, seconds in (("bare", bare_stepping(scenario, *inputs[mode], fmu)),
+                                  ("loop", closed_loop(scenario, mode, noisy, fmu))):
+                best[kind, mode] = [min(b, s) for b, s in zip(best[kind, mode], seconds)]
+
+    report = {"scenario": scenario.name, "noisy": noisy, "steps": steps, "control_period_s": delta,
+              "repeats": repeats, "modes": {}}
+    for mode in MODES:
+        (bare_setup, bare_stepping_s), (loop_setup, loop_stepping_s) = best["bare", mode], best["loop", mode]
+        bare_run, loop_run = bare_setup + bare_stepping_s, loop_setup + loop_stepping_s
+        report["modes"][mode] = {
+            "stepping": {"bare_us_per_step": bare_stepping_s / steps * 1e6,
+                         "loop_us_per_step": loop_stepping_s / steps * 1e6,
+                         "ratio_to_bare": loop_stepping_s / bare_stepping_s,
+                         "realtime_factor": steps * delta / loop_stepping_s},
+            "per_run": {"bare_setup_ms": bare_setup * 1e3, "loop_setup_ms": loop_setup * 1e3,
+                        "bare_ms": bare_run * 1e3, "loop_ms": loop_run * 1e3,
+                        "ratio_to_bare": loop_run / bare_run,
+                        "realtime_factor": steps * delta / loop_run}}
     return report
 
 
@@ -66,20 +98,28 @@ def register_bench(targets) -> None:
         description=__doc__.split("\n\n")[0].split(": ", 1)[1])
     parser.add_argument("--scenario", default="fig1", help="scenario to run (default: fig1)")
     parser.add_argument("--repeats", type=int, default=3, help="interleaved repetitions, fastest kept (default: 3)")
+    parser.add_argument("--noisy", action="store_true", help="with the scenario's seeded sensor noise")
     parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help="the plant FMU")
     parser.add_argument("--json", type=Path, help="also write the numbers to this JSON file")
     parser.set_defaults(func=main)
 
 
 def main(args) -> int:
-    report = bench_loop(args.scenario, args.repeats, args.fmu)
-    print(f"{report['scenario']}: {report['steps']} control steps of {report['control_period_s'] * 1e3:g} ms, "
-          f"fastest of {report['repeats']} interleaved repetitions")
-    print(f"{'':>10} {'us/step':>10} {'x real time':>12} {'ratio to bare':>14}")
-    b = report["bare"]
-    print(f"{'bare FMU':>10} {b['us_per_step']:>10.1f} {b['realtime_factor']:>12.1f} {1.0:>14.2f}")
+    report = bench_loop(args.scenario, args.repeats, args.fmu, args.noisy)
+    print(f"{report['scenario']}{' (noisy)' if report['noisy'] else ''}: {report['steps']} control steps of {report['control_period_s'] * 1e3:g} ms, "
+          f"fastest of {report['repeats']} interleaved repetitions; bare = the loop's FMU calls "
+          f"replaying that mode's inputs")
+    print(f"{'':>8}   {'stepping, set-up excluded':<33}   {'per run, set-up included':<40}")
+    print(f"{'mode':>8}   {'bare':>7} {'loop':>7} {'ratio':>6} {'x real':>7}   "
+          f"{'bare set-up':>11} {'loop set-up':>11} {'bare':>5} {'loop':>5} {'ratio':>6} {'x real':>7}")
+    print(f"{'':>8}   {'us/step':>7} {'us/step':>7} {'':>6} {'time':>7}   "
+          f"{'ms':>11} {'ms':>11} {'ms':>5} {'ms':>5} {'':>6} {'time':>7}")
     for mode, m in report["modes"].items():
-        print(f"{mode:>10} {m['us_per_step']:>10.1f} {m['realtime_factor']:>12.1f} {m['ratio_to_bare']:>14.2f}")
+        s, r = m["stepping"], m["per_run"]
+        print(f"{mode:>8}   {s['bare_us_per_step']:>7.1f} {s['loop_us_per_step']:>7.1f} "
+              f"{s['ratio_to_bare']:>6.2f} {s['realtime_factor']:>7.0f}   "
+              f"{r['bare_setup_ms']:>11.1f} {r['loop_setup_ms']:>11.1f} {r['bare_ms']:>5.0f} "
+              f"{r['loop_ms']:>5.0f} {r['ratio_to_bare']:>6.2f} {r['realtime_factor']:>7.0f}")
     if args.json:
         args.json.write_text(json.dumps(report, indent=2) + "\n")
     return 0

@@ -8,8 +8,10 @@ controller's signals are recorded at each t_k.
 """
 from __future__ import annotations
 
+import math
 import signal
 import threading
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -80,70 +82,93 @@ def simulate(scenario: Scenario, *, mode: str | None = None, noisy: bool = False
     the scenario's seeded sensor noise. A plant failure or an interrupt ends the run early with
     everything recorded up to then (see RunResult.status).
     """
-    if mode is not None:
-        scenario = scenario.with_mode(mode)
-    settings = scenario.controller
-    delta = settings.delta
-    steps = int(round(scenario.duration / delta))
-    times = np.arange(steps) * delta
-    trajectory = scenario.trajectory
-    nominal = np.column_stack(trajectory.evaluate_array(times))
-    disturbance = np.asarray(scenario.disturbance.force(times), dtype=float)
-    noise = _sensor_noise(scenario, steps) if noisy else np.zeros((steps, 3))
-    controller = Controller(settings, RoughModel(scenario.rough_model_parameters()))
-    use_analytic_jerk = settings.jerk_source == "analytic"
+    return ClosedLoop(scenario, mode=mode, noisy=noisy, fmu=fmu).run(progress)
 
-    signals = Controller.SIGNALS
-    outputs = np.full((steps, len(OUTPUTS)), np.nan)
-    recorded = np.full((steps, len(signals)), np.nan)
-    status, message, done = "completed", "", 0
-    plant = FmuPlant(fmu, scenario.plant_overrides(), scenario.variables)
-    bar = _progress_bar(steps, f"{scenario.name} {settings.mode}", progress)
-    try:
-        with _stop_on_signals():
-            for k in range(steps):
-                t = times[k]
-                plant.set_inputs(0.0 if k == 0 else recorded[k - 1, -1], disturbance[k])
-                measured = plant.outputs()
-                outputs[k] = measured
-                y_n, v_n, a_n, j_n = nominal[k]
-                dy, dv, da = noise[k]
-                U = controller.step(measured[0] + dy, measured[1] + dv, measured[2] + da,
-                                    measured[4], measured[5], y_n, v_n, a_n, j_n,
-                                    measured[3] if use_analytic_jerk else None)
-                recorded[k] = [getattr(controller, name) for name in signals]
-                plant.set_inputs(U, disturbance[k])
-                plant.step(t, delta)
-                done = k + 1
-                if bar is not None and done % 100 == 0:
-                    bar.update(100)
-    except PlantError as error:
-        status, message = "failed", str(error)
-    except Interrupted as error:
-        status, message = "interrupted", f"interrupted by {error}"
-    finally:
-        if bar is not None:
-            bar.close()
-        plant_messages = list(plant.messages)
-        plant.close()
 
-    # A step that failed recorded its measurements before the failure: keep them.
-    kept = done if status == "completed" else min(steps, done + (status == "failed"))
-    columns = {"time": "s"}
-    data = {"time": times[:kept]}
-    for i, name in enumerate(OUTPUTS):
-        columns[name] = _UNITS[name]
-        data[name] = outputs[:kept, i]
-    columns["F_d"] = "N"
-    data["F_d"] = disturbance[:kept]
-    for i, name in enumerate(NOMINAL):
-        columns[name] = NOMINAL_UNITS[i]
-        data[name] = nominal[:kept, i]
-    for i, name in enumerate(signals):
-        columns[name] = Controller.SIGNAL_UNITS[name]
-        data[name] = recorded[:kept, i]
-    return RunResult(scenario=scenario.name, mode=settings.mode, noisy=noisy, columns=columns,
-                     data=data, status=status, message=message, plant_messages=plant_messages)
+class ClosedLoop:
+    """One closed-loop run: constructing it does the per-run set-up (nominal trajectory,
+    disturbance and noise arrays, controller, plant FMU instance), ``run`` steps it once.
+
+    ``stepping_seconds`` is the wall-clock time of the stepping alone (what ``hydrocyl bench
+    loop`` compares with bare FMU stepping), set by ``run``.
+    """
+
+    def __init__(self, scenario: Scenario, *, mode: str | None = None, noisy: bool = False,
+                 fmu: str | Path = DEFAULT_FMU) -> None:
+        if mode is not None:
+            scenario = scenario.with_mode(mode)
+        self.scenario = scenario
+        self.noisy = noisy
+        settings = scenario.controller
+        self.steps = steps = int(round(scenario.duration / settings.delta))
+        self.times = np.arange(steps) * settings.delta
+        self.nominal = np.column_stack(scenario.trajectory.evaluate_array(self.times))
+        self.disturbance = np.asarray(scenario.disturbance.force(self.times), dtype=float)
+        self.noise = _sensor_noise(scenario, steps) if noisy else np.zeros((steps, 3))
+        self.controller = Controller(settings, RoughModel(scenario.rough_model_parameters()))
+        self.stepping_seconds = math.nan
+        self.plant = FmuPlant(fmu, scenario.plant_overrides(), scenario.variables)
+
+    def run(self, progress: bool = False) -> RunResult:
+        """Step through the scenario, close the plant, and return what was recorded."""
+        scenario, plant, controller = self.scenario, self.plant, self.controller
+        settings = scenario.controller
+        delta, steps, times = settings.delta, self.steps, self.times
+        nominal, disturbance, noise = self.nominal, self.disturbance, self.noise
+        use_analytic_jerk = settings.jerk_source == "analytic"
+        signals = Controller.SIGNALS
+        outputs = np.full((steps, len(OUTPUTS)), np.nan)
+        recorded = np.full((steps, len(signals)), np.nan)
+        status, message, done = "completed", "", 0
+        bar = _progress_bar(steps, f"{scenario.name} {settings.mode}", progress)
+        start = time.perf_counter()
+        try:
+            with _stop_on_signals():
+                for k in range(steps):
+                    t = times[k]
+                    plant.set_inputs(0.0 if k == 0 else recorded[k - 1, -1], disturbance[k])
+                    measured = plant.outputs()
+                    outputs[k] = measured
+                    y_n, v_n, a_n, j_n = nominal[k]
+                    dy, dv, da = noise[k]
+                    U = controller.step(measured[0] + dy, measured[1] + dv, measured[2] + da,
+                                        measured[4], measured[5], y_n, v_n, a_n, j_n,
+                                        measured[3] if use_analytic_jerk else None)
+                    recorded[k] = [getattr(controller, name) for name in signals]
+                    plant.set_inputs(U, disturbance[k])
+                    plant.step(t, delta)
+                    done = k + 1
+                    if bar is not None and done % 100 == 0:
+                        bar.update(100)
+        except PlantError as error:
+            status, message = "failed", str(error)
+        except Interrupted as error:
+            status, message = "interrupted", f"interrupted by {error}"
+        finally:
+            self.stepping_seconds = time.perf_counter() - start
+            if bar is not None:
+                bar.close()
+            plant_messages = list(plant.messages)
+            plant.close()
+
+        # A step that failed recorded its measurements before the failure: keep them.
+        kept = done if status == "completed" else min(steps, done + (status == "failed"))
+        columns = {"time": "s"}
+        data = {"time": times[:kept]}
+        for i, name in enumerate(OUTPUTS):
+            columns[name] = _UNITS[name]
+            data[name] = outputs[:kept, i]
+        columns["F_d"] = "N"
+        data["F_d"] = disturbance[:kept]
+        for i, name in enumerate(NOMINAL):
+            columns[name] = NOMINAL_UNITS[i]
+            data[name] = nominal[:kept, i]
+        for i, name in enumerate(signals):
+            columns[name] = Controller.SIGNAL_UNITS[name]
+            data[name] = recorded[:kept, i]
+        return RunResult(scenario=scenario.name, mode=settings.mode, noisy=self.noisy,
+                         columns=columns, data=data, status=status, message=message,
+                         plant_messages=plant_messages)
 
 
 def _sensor_noise(scenario: Scenario, steps: int) -> np.ndarray:

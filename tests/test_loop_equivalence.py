@@ -31,8 +31,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from orchestrator import bench_loop
 from orchestrator.master import simulate
 from orchestrator.paths import DEFAULT_FMU
+from orchestrator.plant import OUTPUTS
 from orchestrator.scenario import load_scenario
 
 REFERENCE = Path(__file__).with_name("data") / "loop_reference.npz"
@@ -131,6 +133,24 @@ def test_the_loop_is_identical_where_the_numerics_match(reference, runs, run):
     if digest(result.data, INPUT_COLUMNS) != str(reference[key + "/inputs"]):
         pytest.skip("numpy's nominal or disturbance arrays differ in the last bits from the recording")
     assert digest(result.data, result.data) == str(reference[key + "/digest"])
+
+
+def test_bare_stepping_of_the_bench_is_the_plant_work_of_the_loop(monkeypatch):
+    """hydrocyl bench loop's floor replays a run's inputs: the plant must pass through the same
+    states, bit for bit, or the ratio would compare different solver work."""
+    scenario = load_scenario("fig2", overrides={"duration": 0.5})
+    run = simulate(scenario, mode="varying", noisy=True)
+    seen = []
+
+    class RecordingPlant(bench_loop.FmuPlant):
+        def outputs(self):
+            values = super().outputs()
+            seen.append(list(values))
+            return values
+
+    monkeypatch.setattr(bench_loop, "FmuPlant", RecordingPlant)
+    bench_loop.bare_stepping(scenario, run.data["U"].tolist(), run.data["F_d"].tolist(), DEFAULT_FMU)
+    assert np.array_equal(np.array(seen), np.column_stack([run.data[name] for name in OUTPUTS]))
 
 
 if __name__ == "__main__":
