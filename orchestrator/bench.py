@@ -8,6 +8,7 @@ import importlib
 
 BENCH_MODULES = (
     "orchestrator.bench_loop",
+    "orchestrator.bench_sweep",
 )
 
 

@@ -20,7 +20,6 @@ broken worker lost is not recorded, so the next run of the sweep retries it.
 """
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import itertools
 import json
@@ -830,7 +829,11 @@ def plot_sweep(spec: SweepSpec, report: SweepReport, metrics: Iterable[str], aga
     base = base_value(spec.base_scenario(), against)
     figure, axes = plt.subplots(len(metrics), len(spec.noisy), squeeze=False, sharex=True,
                                 figsize=(5.5 * len(spec.noisy), 3.2 * len(metrics)))
-    colours = {mode: f"C{i}" for i, mode in enumerate(dict.fromkeys(spec.modes + spec.reference_modes))}
+    # Swept modes in colour (one colour map each when a mode has several lines), reference modes
+    # in black and grey, so that the two never look alike.
+    colours = {mode: f"C{i}" for i, mode in enumerate(spec.modes)}
+    colour_maps = dict(zip(spec.modes, ("viridis", "plasma", "cividis")))
+    reference_styles = dict(zip(spec.reference_modes, (("k", "--"), ("0.45", "-."), ("0.7", ":"))))
     for column, noisy in enumerate(spec.noisy):
         for row_index, metric in enumerate(metrics):
             ax = axes[row_index][column]
@@ -851,15 +854,18 @@ def plot_sweep(spec: SweepSpec, report: SweepReport, metrics: Iterable[str], aga
                     group = tuple(json.dumps(_canonical(run.parameters[k])) for k in others) + (run.sample,)
                     groups.setdefault(group, []).append((run.parameters[against], row["metrics"][metric]))
                 if len(groups) <= 6:
-                    for i, (group, points) in enumerate(sorted(groups.items())):
+                    ordered = sorted(groups.items(), key=lambda item: [json.loads(v) for v in item[0][:-1]]
+                                     + [item[0][-1] or 0])
+                    shades = plt.get_cmap(colour_maps.get(mode, "viridis"))(np.linspace(0.0, 0.85, len(ordered)))
+                    for i, (group, points) in enumerate(ordered):
                         points.sort()
                         xs, ys = zip(*points)
-                        label = ", ".join([mode] + [f"{k.rsplit('.', 1)[-1]} = {json.loads(v):g}"
+                        label = ", ".join([mode] + [f"{k.rsplit('.', 1)[-1]} = {json.loads(v):.3g}"
                                                     if isinstance(json.loads(v), (int, float)) else f"{k} = {v}"
                                                     for k, v in zip(others, group)]
                                           + ([f"sample {group[-1]}"] if len(groups) > 1 and spec.random else []))
                         ax.plot(xs, ys, "o-", ms=3, lw=1, label=label,
-                                color=colours[mode] if len(groups) == 1 else None)
+                                color=colours[mode] if len(groups) == 1 else shades[i])
                         xs_all += xs
                         ys_all += ys
                 else:
@@ -878,10 +884,11 @@ def plot_sweep(spec: SweepSpec, report: SweepReport, metrics: Iterable[str], aga
                 reference = [row for run, row in done if run.reference and run.mode == mode and run.noisy == noisy]
                 if reference:
                     value = reference[0]["metrics"][metric]
-                    ax.axhline(value, ls="--", lw=1, color=colours[mode], label=f"{mode} (base scenario)")
+                    colour, style = reference_styles[mode]
+                    ax.axhline(value, ls=style, lw=1, color=colour, label=f"{mode} (base scenario)")
                     ys_all.append(value)
             if isinstance(base, (int, float)):
-                ax.axvline(base, ls=":", lw=1, color="k", label=f"scenario's value {base:g}")
+                ax.axvline(base, ls=":", lw=1.2, color="tab:red", label=f"scenario's value {base:g}")
             if _spans_decades(xs_all, 100):
                 ax.set_xscale("log")
             if _spans_decades(ys_all, 30):
