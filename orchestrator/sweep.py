@@ -32,7 +32,7 @@ import threading
 import tomllib
 import zlib
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -686,8 +686,11 @@ def run_sweep(spec: SweepSpec, out: Path, executor, *, fmu: str | Path = DEFAULT
                          fmu=str(Path(fmu).resolve()))
     bar = _progress_bar(len(todo), spec.name, progress)
     try:
-        with table.appending() as append, _terminate_as_interrupt():
-            for (_, run), row in executor.run([(context, run) for run in todo]):
+        # closing(): an interrupt shuts the executor down here and now, not when the generator
+        # happens to be collected
+        with table.appending() as append, _terminate_as_interrupt(), \
+                closing(executor.run([(context, run) for run in todo])) as finished:
+            for (_, run), row in finished:
                 if isinstance(row, LostRun):
                     report.lost.append(f"{run.run_id}: {row.message}")
                 elif row["status"] == "interrupted":
