@@ -31,21 +31,25 @@ jerk the rough model expects from the U actually sent: equal to j_c,k unless U s
 valve signal gives j_c,k, see RoughModel.valve_signal_and_jerk), so the deformation does not keep
 growing an input the valve cannot deliver.
 
-Signals after each step, as attributes (SIGNALS, units in SIGNAL_UNITS): jerk_desired j_d,k,
-jerk_observed j_r,k, jerk_commanded j_c,k (before saturation), beta (1 outside "varying"),
-S_minus_I_norm ||S_k - I||_F over the whole 2(n+2) = 6 square matrix (0 in "none", where no
-deformation is applied; in "varying" it is that of the deformation of the fractional values),
-U (the valve signal returned).
+Signals after each step, as the tuple ``signals`` in the order of SIGNALS (units in
+SIGNAL_UNITS) and as attributes of those names: jerk_desired j_d,k, jerk_observed j_r,k,
+jerk_commanded j_c,k (before saturation), beta (1 outside "varying"), S_minus_I_norm
+||S_k - I||_F over the whole 2(n+2) = 6 square matrix (0 in "none", where no deformation is
+applied; in "varying" it is that of the deformation of the fractional values), U (the valve
+signal returned).
 
-The per-step path uses floats and the n = 1 closed forms of ``symplectic`` (tested against the
-general matrices there).
+The per-step path uses Python floats and the n = 1 closed forms of ``symplectic`` (tested
+against the general matrices there); eq. 17's sums are ``fractional.fractional_value`` written
+out in place, the same products summed in the same order.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-from orchestrator.fractional import AdaptiveOrder, History, fractional_value
+from operator import mul
+
+from orchestrator.fractional import AdaptiveOrder, History
 from orchestrator.pid import check_poles, pid_gains
 from orchestrator.rough_model import RoughModel
 from orchestrator.symplectic import deformation_distance_1d, deformed_input_1d
@@ -134,6 +138,13 @@ class Controller:
         self.gains = pid_gains(settings.poles)
         self.reset()
 
+    jerk_desired = property(lambda self: self.signals[0], doc="j_d,k of the last step (m/s^3)")
+    jerk_observed = property(lambda self: self.signals[1], doc="j_r,k of the last step (m/s^3)")
+    jerk_commanded = property(lambda self: self.signals[2], doc="j_c,k of the last step (m/s^3)")
+    beta = property(lambda self: self.signals[3], doc="beta of the last step (1)")
+    S_minus_I_norm = property(lambda self: self.signals[4], doc="||S_k - I||_F of the last step (1)")
+    U = property(lambda self: self.signals[5], doc="the valve signal of the last step (1)")
+
     def reset(self) -> None:
         """Back to the state before the first step (plant at rest, empty histories)."""
         s = self.settings
@@ -144,24 +155,22 @@ class Controller:
         self._desired_history = History(count)
         self._observed_history = History(count)
         self._commanded_history = History(count)
-        self.jerk_desired = self.jerk_observed = self.jerk_commanded = math.nan
-        self.beta = self.S_minus_I_norm = self.U = math.nan
+        self.signals: tuple[float, ...] = (math.nan,) * len(self.SIGNALS)
 
     def step(self, y: float, v: float, a: float, p_A: float, p_B: float, y_nom: float,
              v_nom: float, a_nom: float, jerk_nom: float, jerk_measured: float | None = None) -> float:
         """U to apply over the next period from the measurements at t_k (m, m/s, m/s^2, Pa, Pa),
         the nominal trajectory at t_k (m, m/s, m/s^2, m/s^3) and, for jerk_source "analytic",
-        the measured jerk (m/s^3)."""
-        # Python floats: numpy scalars (rows of the master loop's arrays) are several times
-        # slower in this scalar arithmetic and would end up in the histories.
-        y, v, a, p_A, p_B = float(y), float(v), float(a), float(p_A), float(p_B)
+        the measured jerk (m/s^3).
+
+        Pass Python floats: numpy scalars give the same numbers, several times slower (and
+        would end up in the histories)."""
         P, D, I = self.gains
-        desired = (float(jerk_nom) - P * (v - float(v_nom)) - D * (a - float(a_nom))
-                   - I * (y - float(y_nom)))
+        desired = jerk_nom - P * (v - v_nom) - D * (a - a_nom) - I * (y - y_nom)
         if self.settings.jerk_source == "analytic":
             if jerk_measured is None:
                 raise ValueError("jerk_source 'analytic' needs jerk_measured at every step")
-            observed = float(jerk_measured)
+            observed = jerk_measured
         else:
             previous = self._previous_acceleration
             observed = 0.0 if previous is None else (a - previous) / self.settings.delta
@@ -175,8 +184,10 @@ class Controller:
             beta, distance = 1.0, deformation_distance_1d(desired, observed, dummy)
         else:
             order = self._order.update(observed)
-            self._desired_history.push(desired)
-            self._observed_history.push(observed)
+            desired_history = self._desired_history.values
+            observed_history = self._observed_history.values
+            desired_history.appendleft(desired)
+            observed_history.appendleft(observed)
             commanded_history = self._commanded_history.values
             beta = order.beta
             if beta == 1.0:
@@ -186,16 +197,16 @@ class Controller:
             else:
                 weights = order.weights
                 scale = dummy * order.total
-                fractional_desired = fractional_value(weights, self._desired_history.values)
-                fractional_observed = fractional_value(weights, self._observed_history.values)
+                fractional_desired = sum(map(mul, weights, desired_history))
+                fractional_observed = sum(map(mul, weights, observed_history))
                 deformed = deformed_input_1d(fractional_desired, fractional_observed,
-                                             fractional_value(weights, commanded_history), scale)
-                commanded = (deformed - fractional_value(order.tail, commanded_history)) / weights[0]
+                                             sum(map(mul, weights, commanded_history)), scale)
+                # newest_from_fractional_value: the commanded jerk whose history has that value
+                commanded = (deformed - sum(map(mul, order.tail, commanded_history))) / weights[0]
             distance = deformation_distance_1d(fractional_desired, fractional_observed, scale)
         U, delivered = self.rough_model.valve_signal_and_jerk(commanded, y, v, p_A, p_B)
         self._previous_commanded = delivered
         if mode == "varying":
-            self._commanded_history.push(delivered)
-        self.jerk_desired, self.jerk_observed, self.jerk_commanded = desired, observed, commanded
-        self.beta, self.S_minus_I_norm, self.U = beta, distance, U
+            self._commanded_history.values.appendleft(delivered)
+        self.signals = (desired, observed, commanded, beta, distance, U)
         return U

@@ -113,31 +113,33 @@ class ClosedLoop:
         """Step through the scenario, close the plant, and return what was recorded."""
         scenario, plant, controller = self.scenario, self.plant, self.controller
         settings = scenario.controller
-        delta, steps, times = settings.delta, self.steps, self.times
-        nominal, disturbance, noise = self.nominal, self.disturbance, self.noise
+        delta, steps = settings.delta, self.steps
         use_analytic_jerk = settings.jerk_source == "analytic"
-        signals = Controller.SIGNALS
-        outputs = np.full((steps, len(OUTPUTS)), np.nan)
-        recorded = np.full((steps, len(signals)), np.nan)
-        status, message, done = "completed", "", 0
+        # The per-step path works on Python floats and lists: indexing numpy arrays row by row
+        # and numpy scalar arithmetic cost several times the plant's own step.
+        per_step = zip(self.times.tolist(), self.disturbance.tolist(), self.nominal.tolist(),
+                       self.noise.tolist())
+        measured_rows: list[list[float]] = []
+        signal_rows: list[tuple[float, ...]] = []
+        record_measured, record_signals = measured_rows.append, signal_rows.append
+        set_inputs, read_outputs, control = plant.set_inputs, plant.outputs, controller.step
+        advance = plant.step
+        status, message, done, U = "completed", "", 0, 0.0
         bar = _progress_bar(steps, f"{scenario.name} {settings.mode}", progress)
         start = time.perf_counter()
         try:
             with _stop_on_signals():
-                for k in range(steps):
-                    t = times[k]
-                    plant.set_inputs(0.0 if k == 0 else recorded[k - 1, -1], disturbance[k])
-                    measured = plant.outputs()
-                    outputs[k] = measured
-                    y_n, v_n, a_n, j_n = nominal[k]
-                    dy, dv, da = noise[k]
-                    U = controller.step(measured[0] + dy, measured[1] + dv, measured[2] + da,
-                                        measured[4], measured[5], y_n, v_n, a_n, j_n,
-                                        measured[3] if use_analytic_jerk else None)
-                    recorded[k] = [getattr(controller, name) for name in signals]
-                    plant.set_inputs(U, disturbance[k])
-                    plant.step(t, delta)
-                    done = k + 1
+                for t, F_d, (y_n, v_n, a_n, j_n), (dy, dv, da) in per_step:
+                    set_inputs(U, F_d)  # F_d(t_k), U held from the previous period
+                    measured = read_outputs()[:]
+                    record_measured(measured)
+                    y, v, a, jerk, p_A, p_B, _, _ = measured
+                    U = control(y + dy, v + dv, a + da, p_A, p_B, y_n, v_n, a_n, j_n,
+                                jerk if use_analytic_jerk else None)
+                    record_signals(controller.signals)
+                    set_inputs(U, F_d)
+                    advance(t, delta)
+                    done += 1
                     if bar is not None and done % 100 == 0:
                         bar.update(100)
         except PlantError as error:
@@ -153,6 +155,10 @@ class ClosedLoop:
 
         # A step that failed recorded its measurements before the failure: keep them.
         kept = done if status == "completed" else min(steps, done + (status == "failed"))
+        outputs = _rows_to_array(measured_rows, kept, len(OUTPUTS))
+        recorded = _rows_to_array(signal_rows, kept, len(Controller.SIGNALS))
+        times, disturbance, nominal = self.times, self.disturbance, self.nominal
+        signals = Controller.SIGNALS
         columns = {"time": "s"}
         data = {"time": times[:kept]}
         for i, name in enumerate(OUTPUTS):
@@ -169,6 +175,15 @@ class ClosedLoop:
         return RunResult(scenario=scenario.name, mode=settings.mode, noisy=self.noisy,
                          columns=columns, data=data, status=status, message=message,
                          plant_messages=plant_messages)
+
+
+def _rows_to_array(rows: list, kept: int, width: int) -> np.ndarray:
+    """The first ``kept`` rows as a (kept, width) array, NaN where a row was not recorded."""
+    array = np.full((kept, width), np.nan)
+    recorded = rows[:kept]
+    if recorded:
+        array[:len(recorded)] = recorded
+    return array
 
 
 def _sensor_noise(scenario: Scenario, steps: int) -> np.ndarray:
