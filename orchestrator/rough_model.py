@@ -96,15 +96,22 @@ class RoughModel:
         - neither consistent: no U gives the jerk; the achievable jerk then changes monotonically
           away from the request on both sides of U = 0, so U = 0 is the closest approach.
         The second value equals ``jerk`` unless U saturated or no branch was consistent.
+
+        This runs every control period, so chamber_volumes and orifice_roots (with signed_root)
+        are written out in place: the same operations in the same order.
         """
-        V_A, V_B = self.chamber_volumes(y)
+        A_A, phi, sqrt = self.A_A, self.phi, math.sqrt
+        V_A = self.V_pipeA + A_A * y
+        V_B = self.V_pipeB + A_A / phi * (self.H - y)
         E = self.E_oil
-        need = self.m * jerk / self.A_A + E * self.A_A * v * (1.0 / V_A + 1.0 / (self.phi ** 2 * V_B))
+        need = self.m * jerk / A_A + E * A_A * v * (1.0 / V_A + 1.0 / (phi ** 2 * V_B))
         scale = E * self.valve_gain
-        a1, a2 = self.orifice_roots(True, p_A, p_B)
-        gain_positive = scale * (a1 / V_A + a2 / (self.phi * V_B))
-        a1, a2 = self.orifice_roots(False, p_A, p_B)
-        gain_negative = scale * (a1 / V_A + a2 / (self.phi * V_B))
+        supply_A, tank_B = self.p_0 - p_A, p_B - self.p_r  # U >= 0: P -> A, B -> T
+        tank_A, supply_B = p_A - self.p_r, self.p_0 - p_B  # U < 0: P -> B, A -> T
+        gain_positive = scale * ((sqrt(supply_A) if supply_A >= 0.0 else -sqrt(-supply_A)) / V_A
+                                 + (sqrt(tank_B) if tank_B >= 0.0 else -sqrt(-tank_B)) / (phi * V_B))
+        gain_negative = scale * ((sqrt(tank_A) if tank_A >= 0.0 else -sqrt(-tank_A)) / V_A
+                                 + (sqrt(supply_B) if supply_B >= 0.0 else -sqrt(-supply_B)) / (phi * V_B))
         U_positive = need / gain_positive if gain_positive != 0.0 else math.nan
         U_negative = need / gain_negative if gain_negative != 0.0 else math.nan
         positive_ok = U_positive >= 0.0

@@ -23,6 +23,7 @@ After a deliberate change to the plant, the scenarios or the controller, record 
 with ``.venv/bin/python tests/test_loop_equivalence.py --write`` and say so in the commit.
 """
 import hashlib
+import math
 import platform
 import sys
 import zipfile
@@ -35,6 +36,7 @@ from orchestrator import bench_loop
 from orchestrator.master import simulate
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.plant import OUTPUTS
+from orchestrator.rough_model import RoughModel
 from orchestrator.scenario import load_scenario
 
 REFERENCE = Path(__file__).with_name("data") / "loop_reference.npz"
@@ -151,6 +153,46 @@ def test_bare_stepping_of_the_bench_is_the_plant_work_of_the_loop(monkeypatch):
     monkeypatch.setattr(bench_loop, "FmuPlant", RecordingPlant)
     bench_loop.bare_stepping(scenario, run.data["U"].tolist(), run.data["F_d"].tolist(), DEFAULT_FMU)
     assert np.array_equal(np.array(seen), np.column_stack([run.data[name] for name in OUTPUTS]))
+
+
+def valve_signal_and_jerk_by_the_general_methods(model: RoughModel, jerk, y, v, p_A, p_B):
+    """RoughModel.valve_signal_and_jerk as it read before its helpers were written out in place."""
+    V_A, V_B = model.chamber_volumes(y)
+    E = model.E_oil
+    need = model.m * jerk / model.A_A + E * model.A_A * v * (1.0 / V_A + 1.0 / (model.phi ** 2 * V_B))
+    scale = E * model.valve_gain
+    a1, a2 = model.orifice_roots(True, p_A, p_B)
+    gain_positive = scale * (a1 / V_A + a2 / (model.phi * V_B))
+    a1, a2 = model.orifice_roots(False, p_A, p_B)
+    gain_negative = scale * (a1 / V_A + a2 / (model.phi * V_B))
+    U_positive = need / gain_positive if gain_positive != 0.0 else math.nan
+    U_negative = need / gain_negative if gain_negative != 0.0 else math.nan
+    positive_ok, negative_ok = U_positive >= 0.0, U_negative < 0.0
+    if positive_ok and negative_ok:
+        U = U_positive if U_positive <= -U_negative else U_negative
+    elif positive_ok or negative_ok:
+        U = U_positive if positive_ok else U_negative
+    else:
+        U = 0.0
+    if positive_ok or negative_ok:
+        if -model.U_max <= U <= model.U_max:
+            return U, jerk
+        U = model.U_max if U > 0.0 else -model.U_max
+    return U, model.jerk_of(U, y, v, p_A, p_B)
+
+
+def test_the_rough_models_step_path_is_its_general_methods_bit_for_bit():
+    model = RoughModel({"m": 60.0, "E_oil": 1.44e7})
+    rng = np.random.default_rng(8)
+    p_0, p_r = model.p_0, model.p_r
+    # pressures within [p_r, p_0] and beyond (cavitation, spikes), jerks up to saturation
+    for _ in range(20000):
+        y = rng.uniform(0.0, model.H)
+        v = rng.choice([0.0, rng.normal(0.0, 0.3)])
+        p_A, p_B = rng.uniform(p_r - 0.2 * p_0, 1.2 * p_0, 2)
+        jerk = rng.choice([0.0, rng.normal(0.0, 50.0), rng.normal(0.0, 1e4)])
+        state = (float(jerk), float(y), float(v), float(p_A), float(p_B))
+        assert model.valve_signal_and_jerk(*state) == valve_signal_and_jerk_by_the_general_methods(model, *state)
 
 
 if __name__ == "__main__":
