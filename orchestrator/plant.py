@@ -4,7 +4,10 @@ variable name.
 Any FMU with the plant's inputs and outputs can stand in for ours: a mapping renames the
 plant's variables (the names of models/plant.toml) to the FMU's. The per-step calls go straight
 to the FMI functions with preallocated ctypes buffers, since fmpy's convenience wrappers build
-new arrays on every call.
+new arrays on every call; fmi2GetReal and fmi2SetReal are bound without argtypes and called with
+arguments that are all ctypes objects of the C parameters' types already, which ctypes passes
+as they are: converting them on every call, as the argtypes fmpy declares do, took about as
+long as the call itself.
 """
 from __future__ import annotations
 
@@ -25,6 +28,14 @@ from orchestrator.cli import UserError
 OUTPUTS = ("y", "v", "a", "jerk", "p_A", "p_B", "F_f", "z")
 INPUTS = ("U", "F_d")
 STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+def _unconverted(dll, name: str):
+    """The FMI function ``name`` of ``dll`` without argtypes (callers pass ctypes objects of the
+    C parameters' types) and returning the fmi2Status as int."""
+    function = dll[name]  # a new function object: fmpy's, with its argtypes, stays as it is
+    function.restype = ctypes.c_int
+    return function
 
 
 class PlantError(Exception):
@@ -96,14 +107,17 @@ class FmuPlant:
             raise
 
         n_out, n_in = len(output_refs), len(input_refs)
-        self._output_refs = (fmi2ValueReference * n_out)(*output_refs)
         self._output_values = (fmi2Real * n_out)()
-        self._input_refs = (fmi2ValueReference * n_in)(*input_refs)
         self._input_values = (fmi2Real * n_in)()
-        self._n_out, self._n_in = n_out, n_in
-        self._component = self._fmu.component
-        self._get_real = self._fmu._functions["fmi2GetReal"]
-        self._set_real = self._fmu._functions["fmi2SetReal"]
+        self._component = ctypes.c_void_p(self._fmu.component)
+        # (component, vr, nvr, value) of fmi2GetReal and fmi2SetReal, prebuilt.
+        self._get_real_arguments = (self._component, (fmi2ValueReference * n_out)(*output_refs),
+                                    ctypes.c_size_t(n_out), self._output_values)
+        self._set_real_arguments = (self._component, (fmi2ValueReference * n_in)(*input_refs),
+                                    ctypes.c_size_t(n_in), self._input_values)
+        dll = self._fmu.dll
+        self._get_real = _unconverted(dll, "fmi2GetReal")
+        self._set_real = _unconverted(dll, "fmi2SetReal")
         self._do_step = self._fmu._functions["fmi2DoStep"]
 
     def _log(self, component, instance_name, status, category, message):
@@ -118,7 +132,7 @@ class FmuPlant:
     def outputs(self) -> ctypes.Array:
         """The outputs (y, v, a, jerk, p_A, p_B, F_f, z) at the current time, SI units.
         The returned buffer is reused by the next call."""
-        status = self._get_real(self._component, self._output_refs, self._n_out, self._output_values)
+        status = self._get_real(*self._get_real_arguments)
         if status > 1:
             raise PlantError(f"fmi2GetReal returned {STATUS_LABELS[status]}" + self._last_messages())
         return self._output_values
@@ -128,7 +142,7 @@ class FmuPlant:
         values = self._input_values
         values[0] = valve_signal
         values[1] = disturbance_force
-        status = self._set_real(self._component, self._input_refs, self._n_in, values)
+        status = self._set_real(*self._set_real_arguments)
         if status > 1:
             raise PlantError(f"fmi2SetReal(U={valve_signal}, F_d={disturbance_force}) returned "
                              f"{STATUS_LABELS[status]}" + self._last_messages())
