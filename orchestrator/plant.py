@@ -8,12 +8,19 @@ new arrays on every call; fmi2GetReal and fmi2SetReal are bound without argtypes
 arguments that are all ctypes objects of the C parameters' types already, which ctypes passes
 as they are: converting them on every call, as the argtypes fmpy declares do, took about as
 long as the call itself.
+
+Reading an FMU's model description and extracting it cost milliseconds, more than a short run's
+stepping: both are done once per process and version of the file (see ``unpacked``).
 """
 from __future__ import annotations
 
+import atexit
 import ctypes
+import os
 import shutil
+import threading
 from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
@@ -28,6 +35,43 @@ from orchestrator.cli import UserError
 OUTPUTS = ("y", "v", "a", "jerk", "p_A", "p_B", "F_f", "z")
 INPUTS = ("U", "F_d")
 STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+@dataclass(frozen=True)
+class UnpackedFmu:
+    """An FMU file's model description and the directory it is extracted into, made by process
+    ``pid``."""
+
+    description: fmpy.model_description.ModelDescription
+    directory: Path
+    pid: int
+
+
+_unpacked: dict[tuple, UnpackedFmu] = {}
+_unpacked_lock = threading.Lock()
+
+
+def unpacked(fmu_path: Path) -> UnpackedFmu:
+    """The FMU at ``fmu_path`` read and extracted once per process and version of the file (its
+    resolved path, modification time, size and inode): a rebuilt FMU is read afresh. Extracted
+    directories are removed when the process that made them exits (a forked child shares its
+    parent's and leaves them alone). Raises what fmpy raises for a file that is not an FMU."""
+    status = fmu_path.stat()
+    key = (str(fmu_path.resolve()), status.st_mtime_ns, status.st_size, status.st_ino)
+    with _unpacked_lock:
+        entry = _unpacked.get(key)
+        if entry is None:
+            description = fmpy.read_model_description(str(fmu_path))
+            entry = UnpackedFmu(description, Path(fmpy.extract(str(fmu_path))), os.getpid())
+            _unpacked[key] = entry
+    return entry
+
+
+@atexit.register
+def _remove_extracted_fmus() -> None:
+    for entry in _unpacked.values():
+        if entry.pid == os.getpid():
+            shutil.rmtree(entry.directory, ignore_errors=True)
 
 
 def _unconverted(dll, name: str):
@@ -62,7 +106,8 @@ class FmuPlant:
             raise UserError(f"no FMU at {fmu_path} (build it with 'hydrocyl build-fmu')")
         self.messages: deque[str] = deque(maxlen=200)
         mapping = dict(variables or {})
-        description = fmpy.read_model_description(str(fmu_path))
+        fmu = unpacked(fmu_path)
+        description = fmu.description
         if description.coSimulation is None:
             raise UserError(f"{fmu_path} is not a co-simulation FMU")
         by_name = {v.name: v for v in description.modelVariables}
@@ -78,13 +123,12 @@ class FmuPlant:
         input_refs = [reference(n) for n in INPUTS]
         parameter_refs = [reference(n) for n in parameters]
 
-        self._unzip_dir = fmpy.extract(str(fmu_path))
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
         addLoggerProxy(ctypes.byref(self._callbacks))
-        self._fmu = FMU2Slave(guid=description.guid, unzipDirectory=self._unzip_dir,
+        self._fmu = FMU2Slave(guid=description.guid, unzipDirectory=fmu.directory,
                               modelIdentifier=description.coSimulation.modelIdentifier,
                               instanceName="plant")
         self._instantiated = False
@@ -161,7 +205,7 @@ class FmuPlant:
                              f"at t = {time:.6g} s" + self._last_messages(), time=reached)
 
     def close(self) -> None:
-        """Terminate and free the instance, and remove the extracted FMU."""
+        """Terminate and free the instance (the extracted FMU stays for the next instance)."""
         if getattr(self, "_instantiated", False):
             try:
                 self._fmu.fmi2Terminate(self._fmu.component)
@@ -169,9 +213,6 @@ class FmuPlant:
                 pass
             self._fmu.freeInstance()
             self._instantiated = False
-        if getattr(self, "_unzip_dir", None):
-            shutil.rmtree(self._unzip_dir, ignore_errors=True)
-            self._unzip_dir = None
 
     def __enter__(self):
         return self

@@ -24,7 +24,10 @@ with ``.venv/bin/python tests/test_loop_equivalence.py --write`` and say so in t
 """
 import hashlib
 import math
+import os
 import platform
+import shutil
+import subprocess
 import sys
 import zipfile
 from pathlib import Path
@@ -32,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import bench_loop
+from orchestrator import bench_loop, plant
 from orchestrator.master import simulate
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.plant import OUTPUTS
@@ -193,6 +196,23 @@ def test_the_rough_models_step_path_is_its_general_methods_bit_for_bit():
         jerk = rng.choice([0.0, rng.normal(0.0, 50.0), rng.normal(0.0, 1e4)])
         state = (float(jerk), float(y), float(v), float(p_A), float(p_B))
         assert model.valve_signal_and_jerk(*state) == valve_signal_and_jerk_by_the_general_methods(model, *state)
+
+
+def test_an_fmu_is_extracted_once_per_version_and_removed_at_exit(tmp_path):
+    fmu = tmp_path / "plant.fmu"
+    shutil.copy(DEFAULT_FMU, fmu)
+    first = plant.unpacked(fmu)
+    assert plant.unpacked(fmu) is first and (first.directory / "modelDescription.xml").exists()
+    os.utime(fmu, ns=(fmu.stat().st_atime_ns, fmu.stat().st_mtime_ns + 10 ** 9))  # "rebuilt"
+    assert plant.unpacked(fmu).directory != first.directory
+    script = ("import sys; from pathlib import Path; from orchestrator.master import simulate; "
+              "from orchestrator.plant import unpacked; from orchestrator.scenario import load_scenario; "
+              "simulate(load_scenario('fig1', overrides={'duration': 0.01}), fmu=Path(sys.argv[1])); "
+              "print(unpacked(Path(sys.argv[1])).directory)")
+    child = subprocess.run([sys.executable, "-c", script, str(fmu)], capture_output=True, text=True,
+                           check=True)
+    directory = Path(child.stdout.strip())
+    assert directory.is_absolute() and directory != first.directory and not directory.exists()
 
 
 if __name__ == "__main__":
