@@ -789,12 +789,32 @@ def findings(spec: SweepSpec, report: SweepReport, metric: str) -> list[str]:
                 ratio = value / min(values) if min(values) > 0 else float("nan")
                 line += f"; at the scenario's {described}: {value:.4g} ({ratio:.3g} x the min)"
             lines.append(line)
+        lines += _paired(spec, report, metric, noisy)
         for mode in spec.reference_modes:
             reference = [report.rows.get(run.run_id) for run in report.runs
                          if run.reference and run.mode == mode and run.noisy == noisy]
             if reference and reference[0] and reference[0]["status"] == "completed":
                 lines.append(f"{mode}{', noisy' if noisy else ''} (reference, base scenario): "
                              f"{metric} = {reference[0]['metrics'][metric]:.4g}")
+    return lines
+
+
+def _paired(spec: SweepSpec, report: SweepReport, metric: str, noisy: bool) -> list[str]:
+    """For each pair of modes: in how many runs with the same swept values (the same plant,
+    the same noise) the first has the lower metric."""
+    by_mode = {}
+    for run in report.runs:
+        row = report.rows.get(run.run_id)
+        if row and not run.reference and run.noisy == noisy and row["status"] == "completed":
+            key = json.dumps(_canonical(run.parameters), sort_keys=True)
+            by_mode.setdefault(run.mode, {})[key] = row["metrics"][metric]
+    lines = []
+    for first, second in itertools.combinations(spec.modes, 2):
+        common = set(by_mode.get(first, {})) & set(by_mode.get(second, {}))
+        if common:
+            lower = sum(by_mode[first][k] < by_mode[second][k] for k in common)
+            lines.append(f"{first} has the lower {metric} than {second} in {lower} of {len(common)} "
+                         f"paired runs{' (noisy)' if noisy else ''}")
     return lines
 
 
@@ -831,7 +851,7 @@ def plot_sweep(spec: SweepSpec, report: SweepReport, metrics: Iterable[str], aga
     others = [key for key in spec.grid if key != against]
     base = base_value(spec.base_scenario(), against)
     figure, axes = plt.subplots(len(metrics), len(spec.noisy), squeeze=False, sharex=True,
-                                figsize=(5.5 * len(spec.noisy), 3.2 * len(metrics)))
+                                figsize=(max(7.0, 5.5 * len(spec.noisy)), 3.2 * len(metrics)))
     # Swept modes in colour (one colour map each when a mode has several lines), reference modes
     # in black and grey, so that the two never look alike.
     colours = {mode: f"C{i}" for i, mode in enumerate(spec.modes)}
