@@ -14,6 +14,7 @@ import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from itertools import chain, repeat
 from pathlib import Path
 
 import numpy as np
@@ -104,7 +105,7 @@ class ClosedLoop:
         self.times = np.arange(steps) * settings.delta
         self.nominal = np.column_stack(scenario.trajectory.evaluate_array(self.times))
         self.disturbance = np.asarray(scenario.disturbance.force(self.times), dtype=float)
-        self.noise = _sensor_noise(scenario, steps) if noisy else np.zeros((steps, 3))
+        self.noise = _sensor_noise(scenario, steps) if noisy else None
         self.controller = Controller(settings, RoughModel(scenario.rough_model_parameters()))
         self.stepping_seconds = math.nan
         self.plant = FmuPlant(fmu, scenario.plant_overrides(), scenario.variables)
@@ -117,8 +118,8 @@ class ClosedLoop:
         use_analytic_jerk = settings.jerk_source == "analytic"
         # The per-step path works on Python floats and lists: indexing numpy arrays row by row
         # and numpy scalar arithmetic cost several times the plant's own step.
-        per_step = zip(self.times.tolist(), self.disturbance.tolist(), self.nominal.tolist(),
-                       self.noise.tolist())
+        noise = repeat((0.0, 0.0, 0.0)) if self.noise is None else self.noise.tolist()
+        per_step = zip(self.times.tolist(), self.disturbance.tolist(), self.nominal.tolist(), noise)
         measured_rows: list[list[float]] = []
         signal_rows: list[tuple[float, ...]] = []
         record_measured, record_signals = measured_rows.append, signal_rows.append
@@ -179,10 +180,11 @@ class ClosedLoop:
 
 def _rows_to_array(rows: list, kept: int, width: int) -> np.ndarray:
     """The first ``kept`` rows as a (kept, width) array, NaN where a row was not recorded."""
-    array = np.full((kept, width), np.nan)
     recorded = rows[:kept]
-    if recorded:
-        array[:len(recorded)] = recorded
+    array = np.fromiter(chain.from_iterable(recorded), float, len(recorded) * width)
+    array = array.reshape(len(recorded), width)
+    if len(recorded) < kept:
+        array = np.vstack([array, np.full((kept - len(recorded), width), np.nan)])
     return array
 
 

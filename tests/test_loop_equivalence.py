@@ -6,11 +6,11 @@ tests/data/loop_reference.npz was recorded by the loop as it stood before the sp
 RMS, minimum and maximum over the whole run, and one SHA-256 digest of every column's bytes.
 
 Two checks:
-- Identical. Where the platform's numerics match the recording (same FMU binary, the same
-  nominal and disturbance arrays from numpy, same Python minor version and C library: Python
-  3.12 made sum() of floats compensated, the C library provides pow and gamma), the digest of
-  every run must match: the loop reproduces the reference bit for bit. Elsewhere this check is
-  skipped, saying why.
+- Identical. Where the platform's numerics match the recording (the plant FMU gives the same
+  outputs bit for bit for a fixed input sequence, numpy the same nominal and disturbance arrays,
+  same Python minor version and C library: Python 3.12 made sum() of floats compensated, the C
+  library provides pow and gamma), the digest of every run must match: the loop reproduces the
+  reference bit for bit. Elsewhere this check is skipped, saying why.
 - Close. Everywhere, every sample and statistic must agree within 1e-9 of the column's largest
   magnitude in the reference. Why that tolerance: moving the whole nominal trajectory by one
   unit in the last place (what a different libm or vectorised numpy exp/sin does) moves every
@@ -29,7 +29,6 @@ import platform
 import shutil
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +37,7 @@ import pytest
 from orchestrator import bench_loop, plant
 from orchestrator.master import simulate
 from orchestrator.paths import DEFAULT_FMU
-from orchestrator.plant import OUTPUTS
+from orchestrator.plant import OUTPUTS, FmuPlant
 from orchestrator.rough_model import RoughModel
 from orchestrator.scenario import load_scenario
 
@@ -81,12 +80,17 @@ def scales(data: dict) -> np.ndarray:
 
 
 def platform_fingerprint() -> str:
-    """The FMU's binaries, the Python minor version and the C library."""
+    """The plant's outputs for a fixed input sequence (how this FMU build computes, not its
+    bytes: a change of its FMI glue leaves the numbers alone), the Python minor version and the
+    C library."""
     h = hashlib.sha256()
-    with zipfile.ZipFile(DEFAULT_FMU) as fmu:
-        for name in sorted(n for n in fmu.namelist() if n.startswith("binaries/")):
-            h.update(name.encode())
-            h.update(fmu.read(name))
+    scenario = load_scenario("fig2")
+    with FmuPlant(DEFAULT_FMU, scenario.plant_overrides(), scenario.variables) as probe:
+        for k in range(500):
+            t = k * 1e-3
+            probe.set_inputs(0.3 * math.sin(6.0 * math.pi * t), 500.0 + 200.0 * math.sin(4.0 * math.pi * t))
+            h.update(bytes(probe.outputs()))
+            probe.step(t, 1e-3)
     h.update(f"{sys.version_info[:2]} {platform.machine()} {platform.libc_ver()}".encode())
     return h.hexdigest()
 
@@ -112,6 +116,11 @@ def reference():
 
 
 @pytest.fixture(scope="module")
+def fingerprint():
+    return platform_fingerprint()
+
+
+@pytest.fixture(scope="module")
 def runs():
     return {run_key(*run): simulate(load_scenario(run[0]), mode=run[1], noisy=run[2]) for run in RUNS}
 
@@ -130,11 +139,12 @@ def test_the_loop_gives_the_reference_numbers(reference, runs, run):
 
 
 @pytest.mark.parametrize("run", RUNS, ids=[run_key(*r) for r in RUNS])
-def test_the_loop_is_identical_where_the_numerics_match(reference, runs, run):
+def test_the_loop_is_identical_where_the_numerics_match(reference, runs, fingerprint, run):
     key = run_key(*run)
     result = runs[key]
-    if str(reference["fingerprint"]) != platform_fingerprint():
-        pytest.skip("FMU binary, Python minor version or C library differ from the recording")
+    if str(reference["fingerprint"]) != fingerprint:
+        pytest.skip("the plant FMU's numbers, the Python minor version or the C library differ "
+                    "from the recording")
     if digest(result.data, INPUT_COLUMNS) != str(reference[key + "/inputs"]):
         pytest.skip("numpy's nominal or disturbance arrays differ in the last bits from the recording")
     assert digest(result.data, result.data) == str(reference[key + "/digest"])
