@@ -136,6 +136,9 @@ class Controller:
         self.settings = settings
         self.rough_model = rough_model
         self.gains = pid_gains(settings.poles)
+        # The settings the step reads, looked up once (settings are frozen).
+        self._mode, self._dummy, self._delta = settings.mode, settings.dummy, settings.delta
+        self._analytic_jerk = settings.jerk_source == "analytic"
         self.reset()
 
     jerk_desired = property(lambda self: self.signals[0], doc="j_d,k of the last step (m/s^3)")
@@ -167,16 +170,15 @@ class Controller:
         would end up in the histories)."""
         P, D, I = self.gains
         desired = jerk_nom - P * (v - v_nom) - D * (a - a_nom) - I * (y - y_nom)
-        if self.settings.jerk_source == "analytic":
+        if self._analytic_jerk:
             if jerk_measured is None:
                 raise ValueError("jerk_source 'analytic' needs jerk_measured at every step")
             observed = jerk_measured
         else:
             previous = self._previous_acceleration
-            observed = 0.0 if previous is None else (a - previous) / self.settings.delta
+            observed = 0.0 if previous is None else (a - previous) / self._delta
             self._previous_acceleration = a
-        mode = self.settings.mode
-        dummy = self.settings.dummy
+        mode, dummy = self._mode, self._dummy
         if mode == "none":
             commanded, beta, distance = desired, 1.0, 0.0
         elif mode == "fixed":

@@ -104,7 +104,8 @@ class AdaptiveOrder:
 
     def update(self, observed_jerk: float) -> OrderWeights:
         sign = 1 if observed_jerk > 0.0 else (-1 if observed_jerk < 0.0 else 0)
-        self.sign_sum += sign - self._signs[-1]
-        self._signs.appendleft(sign)
-        self.current = self._by_magnitude[abs(self.sign_sum)]
-        return self.current
+        signs = self._signs
+        self.sign_sum = sign_sum = self.sign_sum + sign - signs[-1]
+        signs.appendleft(sign)
+        self.current = current = self._by_magnitude[abs(sign_sum)]
+        return current
