@@ -14,7 +14,7 @@ import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from itertools import chain, repeat
+from itertools import repeat
 from pathlib import Path
 
 import numpy as np
@@ -120,9 +120,11 @@ class ClosedLoop:
         # and numpy scalar arithmetic cost several times the plant's own step.
         noise = repeat((0.0, 0.0, 0.0)) if self.noise is None else self.noise.tolist()
         per_step = zip(self.times.tolist(), self.disturbance.tolist(), self.nominal.tolist(), noise)
-        measured_rows: list[list[float]] = []
-        signal_rows: list[tuple[float, ...]] = []
-        record_measured, record_signals = measured_rows.append, signal_rows.append
+        # Recorded row after row into flat lists of floats: keeping a list or tuple per step
+        # alive would make the garbage collector walk them all again and again.
+        measured_flat: list[float] = []
+        signals_flat: list[float] = []
+        record_measured, record_signals = measured_flat.extend, signals_flat.extend
         set_inputs, read_outputs, control = plant.set_inputs, plant.outputs, controller.step
         advance = plant.step
         status, message, done, U = "completed", "", 0, 0.0
@@ -156,8 +158,8 @@ class ClosedLoop:
 
         # A step that failed recorded its measurements before the failure: keep them.
         kept = done if status == "completed" else min(steps, done + (status == "failed"))
-        outputs = _rows_to_array(measured_rows, kept, len(OUTPUTS))
-        recorded = _rows_to_array(signal_rows, kept, len(Controller.SIGNALS))
+        outputs = _rows_to_array(measured_flat, kept, len(OUTPUTS))
+        recorded = _rows_to_array(signals_flat, kept, len(Controller.SIGNALS))
         times, disturbance, nominal = self.times, self.disturbance, self.nominal
         signals = Controller.SIGNALS
         columns = {"time": "s"}
@@ -178,13 +180,12 @@ class ClosedLoop:
                          plant_messages=plant_messages)
 
 
-def _rows_to_array(rows: list, kept: int, width: int) -> np.ndarray:
-    """The first ``kept`` rows as a (kept, width) array, NaN where a row was not recorded."""
-    recorded = rows[:kept]
-    array = np.fromiter(chain.from_iterable(recorded), float, len(recorded) * width)
-    array = array.reshape(len(recorded), width)
-    if len(recorded) < kept:
-        array = np.vstack([array, np.full((kept - len(recorded), width), np.nan)])
+def _rows_to_array(flat: list[float], kept: int, width: int) -> np.ndarray:
+    """The first ``kept`` rows of ``width`` values recorded one after the other in ``flat``, as a
+    (kept, width) array, NaN where a row was not recorded."""
+    recorded = min(kept, len(flat) // width)
+    array = np.full((kept, width), np.nan)
+    array[:recorded] = np.fromiter(flat, float, recorded * width).reshape(recorded, width)
     return array
 
 
