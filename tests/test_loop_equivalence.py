@@ -34,10 +34,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import bench_loop, plant
+from orchestrator import bench_loop, master, plant
+from orchestrator.controller import Controller
 from orchestrator.master import simulate
 from orchestrator.paths import DEFAULT_FMU
-from orchestrator.plant import OUTPUTS, FmuPlant
+from orchestrator.plant import OUTPUTS, FmuPlant, PlantError
 from orchestrator.rough_model import RoughModel
 from orchestrator.scenario import load_scenario
 
@@ -166,6 +167,27 @@ def test_bare_stepping_of_the_bench_is_the_plant_work_of_the_loop(monkeypatch):
     monkeypatch.setattr(bench_loop, "FmuPlant", RecordingPlant)
     bench_loop.bare_stepping(scenario, run.data["U"].tolist(), run.data["F_d"].tolist(), DEFAULT_FMU)
     assert np.array_equal(np.array(seen), np.column_stack([run.data[name] for name in OUTPUTS]))
+
+
+def test_a_failed_read_keeps_the_steps_before_and_a_row_of_nan(monkeypatch):
+    scenario = load_scenario("fig1", overrides={"duration": 0.2})
+    complete = simulate(scenario, mode="varying", noisy=True)
+    real_outputs = master.FmuPlant.outputs
+    calls = []
+
+    def failing_outputs(self):
+        calls.append(None)
+        if len(calls) > 100:
+            raise PlantError("fmi2GetReal returned ERROR (test)")
+        return real_outputs(self)
+
+    monkeypatch.setattr(master.FmuPlant, "outputs", failing_outputs)
+    failed = simulate(scenario, mode="varying", noisy=True)
+    assert failed.status == "failed" and failed.steps == 101
+    for name in failed.columns:
+        assert np.array_equal(failed.data[name][:100], complete.data[name][:100]), name
+    assert all(np.isnan(failed.data[name][100]) for name in OUTPUTS + Controller.SIGNALS)
+    assert failed.data["time"][100] == complete.data["time"][100]
 
 
 def valve_signal_and_jerk_by_the_general_methods(model: RoughModel, jerk, y, v, p_A, p_B):
