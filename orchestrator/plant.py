@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+import multiprocessing.util
 import os
 import shutil
 import threading
@@ -54,8 +55,9 @@ _unpacked_lock = threading.Lock()
 def unpacked(fmu_path: Path) -> UnpackedFmu:
     """The FMU at ``fmu_path`` read and extracted once per process and version of the file (its
     resolved path, modification time, size and inode): a rebuilt FMU is read afresh. Extracted
-    directories are removed when the process that made them exits (a forked child shares its
-    parent's and leaves them alone). Raises what fmpy raises for a file that is not an FMU."""
+    directories are removed when the process that made them exits, also a multiprocessing worker
+    (whose exit skips atexit); a forked child shares its parent's and leaves them alone. Raises
+    what fmpy raises for a file that is not an FMU."""
     status = fmu_path.stat()
     key = (str(fmu_path.resolve()), status.st_mtime_ns, status.st_size, status.st_ino)
     with _unpacked_lock:
@@ -63,13 +65,16 @@ def unpacked(fmu_path: Path) -> UnpackedFmu:
         if entry is None:
             description = fmpy.read_model_description(str(fmu_path))
             entry = UnpackedFmu(description, Path(fmpy.extract(str(fmu_path))), os.getpid())
+            if not any(e.pid == entry.pid for e in _unpacked.values()):
+                # multiprocessing runs its finalizers when a worker exits, atexit handlers not
+                multiprocessing.util.Finalize(None, _remove_extracted_fmus, exitpriority=0)
             _unpacked[key] = entry
     return entry
 
 
 @atexit.register
 def _remove_extracted_fmus() -> None:
-    for entry in _unpacked.values():
+    for entry in list(_unpacked.values()):
         if entry.pid == os.getpid():
             shutil.rmtree(entry.directory, ignore_errors=True)
 

@@ -24,11 +24,13 @@ with ``.venv/bin/python tests/test_loop_equivalence.py --write`` and say so in t
 """
 import hashlib
 import math
+import multiprocessing
 import os
 import platform
 import shutil
 import subprocess
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -167,6 +169,19 @@ def test_bare_stepping_of_the_bench_is_the_plant_work_of_the_loop(monkeypatch):
     monkeypatch.setattr(bench_loop, "FmuPlant", RecordingPlant)
     bench_loop.bare_stepping(scenario, run.data["U"].tolist(), run.data["F_d"].tolist(), DEFAULT_FMU)
     assert np.array_equal(np.array(seen), np.column_stack([run.data[name] for name in OUTPUTS]))
+
+
+def extracted_directory(fmu: str) -> str:
+    return str(plant.unpacked(Path(fmu)).directory)
+
+
+def test_a_worker_process_removes_what_it_extracted(tmp_path):
+    fmu = tmp_path / "worker.fmu"
+    shutil.copy(DEFAULT_FMU, fmu)
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
+        directory = Path(pool.submit(extracted_directory, str(fmu)).result())
+    assert directory.is_absolute() and not directory.exists()
+    assert plant.unpacked(DEFAULT_FMU).directory.exists()  # the parent's own stays
 
 
 def test_a_failed_read_keeps_the_steps_before_and_a_row_of_nan(monkeypatch):
