@@ -166,8 +166,8 @@ class Controller:
         the nominal trajectory at t_k (m, m/s, m/s^2, m/s^3) and, for jerk_source "analytic",
         the measured jerk (m/s^3).
 
-        Pass Python floats: numpy scalars give the same numbers, several times slower (and
-        would end up in the histories)."""
+        Pass Python floats (the master loop does): numpy scalars work too, several times
+        slower, and would end up in the histories."""
         P, D, I = self.gains
         desired = jerk_nom - P * (v - v_nom) - D * (a - a_nom) - I * (y - y_nom)
         if self._analytic_jerk:

@@ -113,6 +113,9 @@ class ClosedLoop:
     def run(self, progress: bool = False) -> RunResult:
         """Step through the scenario, close the plant, and return what was recorded."""
         scenario, plant, controller = self.scenario, self.plant, self.controller
+        if plant is None:
+            raise RuntimeError("a ClosedLoop runs once: its plant instance is freed at the end")
+        self.plant = None
         settings = scenario.controller
         delta, steps = settings.delta, self.steps
         use_analytic_jerk = settings.jerk_source == "analytic"
