@@ -136,20 +136,24 @@ typedef struct {
     int below_zero[2];     /* p_A, p_B below 0 Pa at the last accepted step (cavitation) */
 } SimulationState;
 
+/* An FMU state handed out by fmi2GetFMUstate or fmi2DeSerializeFMUstate. The instance keeps a
+   list of its states: a pointer the importer passes in is used only if it is on that list (a
+   freed, foreign or other instance's pointer is never dereferenced), and fmi2FreeInstance frees
+   the states the importer did not free. */
+typedef struct StoredState {
+    struct StoredState *next;
+    SimulationState s;
+} StoredState;
+
 typedef struct {
     fmi2CallbackFunctions callbacks;
     char *name;
+    StoredState *states;   /* this instance's live FMU states */
     int logging_on;
     int category_on[N_CATEGORIES];
     int warned;            /* a warning was logged during the current call */
     SimulationState s;
 } Instance;
-
-#define STORED_STATE_MAGIC 0x48434c4753544154ULL /* "HCLGSTAT" */
-typedef struct {
-    uint64_t magic;
-    SimulationState s;
-} StoredState;
 
 static void load_start_state(SimulationState *s) {
     s->x[STATE_Y] = s->variables.y_start;
@@ -175,12 +179,19 @@ static int category_enabled(const Instance *inst, LogCategory category) {
 
 static void log_va(Instance *inst, LogCategory category, fmi2Status status, const char *format,
                    va_list args) {
-    char message[1024];
+    char message[1024], escaped[2 * sizeof message];
+    size_t i, j = 0;
     if (!category_enabled(inst, category)) return;
     vsnprintf(message, sizeof message, format, args);
-    /* the message is passed as the format: it holds no '%' of its own (numbers are printed) */
+    /* The logger's message argument is a printf format (FMI 2.0 section 2.1.5), and a message may
+       quote the importer's text (an unknown log category, say): every '%' goes out as "%%". */
+    for (i = 0; message[i]; i++) {
+        if (message[i] == '%') escaped[j++] = '%';
+        escaped[j++] = message[i];
+    }
+    escaped[j] = '\0';
     inst->callbacks.logger(inst->callbacks.componentEnvironment, inst->name, status,
-                           category_names[category], message);
+                           category_names[category], escaped);
 }
 
 static void log_message(Instance *inst, LogCategory category, fmi2Status status,
@@ -289,6 +300,11 @@ void fmi2FreeInstance(fmi2Component c) {
     fmi2CallbackFreeMemory free_memory;
     if (!inst) return;
     free_memory = inst->callbacks.freeMemory;
+    while (inst->states) {
+        StoredState *next = inst->states->next;
+        free_memory(inst->states);
+        inst->states = next;
+    }
     free_memory(inst->name);
     free_memory(inst);
 }
@@ -640,16 +656,16 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 /* ---- FMU states ---------------------------------------------------------------------------- */
 
 static StoredState *stored_state(Instance *inst, fmi2FMUstate state, const char *function) {
-    StoredState *stored = (StoredState *)state;
-    if (!stored) {
+    StoredState *stored;
+    if (!state) {
         fail(inst, "%s: FMUstate is NULL", function);
         return NULL;
     }
-    if (stored->magic != STORED_STATE_MAGIC) {
-        fail(inst, "%s: FMUstate was not made by this FMU (or was freed)", function);
-        return NULL;
-    }
-    return stored;
+    for (stored = inst->states; stored; stored = stored->next)
+        if ((fmi2FMUstate)stored == state) return stored;
+    fail(inst, "%s: FMUstate is not a live state of this instance (freed, foreign or another "
+         "instance's)", function);
+    return NULL;
 }
 
 /* A new stored state, or *state itself to be overwritten. */
@@ -661,7 +677,8 @@ static StoredState *state_for_writing(Instance *inst, fmi2FMUstate *state, const
         fail(inst, "%s: out of memory", function);
         return NULL;
     }
-    stored->magic = STORED_STATE_MAGIC;
+    stored->next = inst->states;
+    inst->states = stored;
     *state = stored;
     return stored;
 }
@@ -686,16 +703,21 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    StoredState *stored;
+    StoredState **link;
     BEGIN(ALL_MODES, "fmi2FreeFMUstate");
     REQUIRE_POINTER(FMUstate, "fmi2FreeFMUstate");
     if (!*FMUstate) return fmi2OK;
-    stored = stored_state(inst, *FMUstate, "fmi2FreeFMUstate");
-    if (!stored) return fmi2Error;
-    stored->magic = 0;
-    inst->callbacks.freeMemory(stored);
-    *FMUstate = NULL;
-    return fmi2OK;
+    for (link = &inst->states; *link; link = &(*link)->next) {
+        if ((fmi2FMUstate)*link == *FMUstate) {
+            StoredState *stored = *link;
+            *link = stored->next;
+            inst->callbacks.freeMemory(stored);
+            *FMUstate = NULL;
+            return fmi2OK;
+        }
+    }
+    return fail(inst, "fmi2FreeFMUstate: FMUstate is not a live state of this instance (freed, "
+                "foreign or another instance's)");
 }
 
 /* Serialized layout (native byte order, so for the same platform): magic, format version, total
