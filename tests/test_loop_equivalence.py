@@ -37,12 +37,15 @@ import numpy as np
 import pytest
 
 from orchestrator import bench_loop, master, plant
-from orchestrator.controller import Controller
+from orchestrator.controller import Controller, ControllerSettings
+from orchestrator.fractional import AdaptiveOrder, fractional_value, newest_from_fractional_value
 from orchestrator.master import simulate
 from orchestrator.paths import DEFAULT_FMU
+from orchestrator.pid import desired_jerk
 from orchestrator.plant import OUTPUTS, FmuPlant, PlantError
 from orchestrator.rough_model import RoughModel
 from orchestrator.scenario import load_scenario
+from orchestrator.symplectic import deformation_distance_1d, deformed_input_1d
 
 REFERENCE = Path(__file__).with_name("data") / "loop_reference.npz"
 SCENARIOS = ("fig1", "fig2", "fig3", "stiff_friction")
@@ -203,6 +206,44 @@ def test_a_failed_read_keeps_the_steps_before_and_a_row_of_nan(monkeypatch):
         assert np.array_equal(failed.data[name][:100], complete.data[name][:100]), name
     assert all(np.isnan(failed.data[name][100]) for name in OUTPUTS + Controller.SIGNALS)
     assert failed.data["time"][100] == complete.data["time"][100]
+
+
+def test_the_controllers_varying_step_is_eq_17_by_the_general_functions_bit_for_bit():
+    """The step writes eq. 17's sums out in place and skips them at beta = 1; here the same
+    step through pid.desired_jerk, fractional_value and newest_from_fractional_value."""
+    settings = ControllerSettings(mode="varying")
+    rough = RoughModel({"m": 60.0, "E_oil": 1.44e7})
+    controller = Controller(settings, rough)
+    count, dummy, delta = settings.memory_steps, settings.dummy, settings.delta
+    order = AdaptiveOrder(settings.A, settings.gamma, delta, count)
+    desired_h, observed_h, commanded_h = [0.0] * count, [0.0] * count, [0.0] * count
+    rng = np.random.default_rng(4)
+    previous_a, betas = None, set()
+    for k in range(2000):
+        y, v = 0.25 + 1e-3 * rng.standard_normal(), 0.05 * rng.standard_normal()
+        # stretches of rising acceleration (one jerk sign, beta = 1) between noisy ones
+        a = 0.01 * k + (0.0 if k % 200 < 60 else rng.standard_normal())
+        p_A, p_B = rng.uniform(1.5e6, 3e6), rng.uniform(3e6, 5e6)
+        y_nom, v_nom, a_nom, jerk_nom = 0.25, 0.0, 0.0, 20.0 * rng.standard_normal()
+        U = controller.step(y, v, a, p_A, p_B, y_nom, v_nom, a_nom, jerk_nom)
+
+        desired = desired_jerk(jerk_nom, y - y_nom, v - v_nom, a - a_nom, controller.gains)
+        observed = 0.0 if previous_a is None else (a - previous_a) / delta
+        previous_a = a
+        weights = order.update(observed)
+        desired_h, observed_h = [desired] + desired_h[:-1], [observed] + observed_h[:-1]
+        x_d = fractional_value(weights.weights, desired_h)
+        x_f = fractional_value(weights.weights, observed_h)
+        scale = dummy * weights.total
+        deformed = deformed_input_1d(x_d, x_f, fractional_value(weights.weights, commanded_h), scale)
+        commanded = newest_from_fractional_value(deformed, weights.weights, commanded_h)
+        U_expected, delivered = rough.valve_signal_and_jerk(commanded, y, v, p_A, p_B)
+        commanded_h = [delivered] + commanded_h[:-1]
+        assert controller.signals == (desired, observed, commanded, weights.beta,
+                                      deformation_distance_1d(x_d, x_f, scale), U_expected), k
+        assert U == U_expected
+        betas.add(weights.beta)
+    assert 1.0 in betas and len(betas) > 3
 
 
 def valve_signal_and_jerk_by_the_general_methods(model: RoughModel, jerk, y, v, p_A, p_B):
