@@ -9,3 +9,5 @@ echo "== pytest"
 .venv/bin/python -m pytest "$@"
 echo "== memory check of the plant FMU"
 bash ci/memcheck.sh
+echo "== FMI call-sequence fuzz of the plant FMU under ASan+UBSan"
+bash ci/fuzz.sh

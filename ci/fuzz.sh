@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Property-based FMI call-sequence test of the plant FMU (tests/test_fmu_fuzz.py) against the build
+# with AddressSanitizer and UndefinedBehaviorSanitizer: a fixed budget of random call sequences,
+# checked against the FMI 2.0 state machine; a sanitizer report aborts the run (and fails CI).
+# Writes the counts to build/fmu-fuzz-summary.json. Usage: ci/fuzz.sh [SEQUENCES]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+sequences=${1:-2000}
+.venv/bin/hydrocyl build-fmu --sanitize
+# Python itself is not instrumented: the sanitizer runtimes must be loaded first.
+preload=""
+for runtime in libasan.so libubsan.so; do
+    path=$(gcc -print-file-name="$runtime")
+    if [ ! -f "$path" ]; then
+        echo "ci/fuzz.sh: gcc has no $runtime (install libasan and libubsan)" >&2
+        exit 1
+    fi
+    preload="$preload $path"
+done
+echo "== FMI call-sequence fuzz of the ASan+UBSan build: $sequences sequences"
+# detect_leaks=0: Python's own allocations are not the FMU's; the test accounts for every block
+# the FMU allocates through its callbacks instead.
+LD_PRELOAD="${preload# }" \
+ASAN_OPTIONS=detect_leaks=0:halt_on_error=1:abort_on_error=1 \
+UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+HYDROCYL_FUZZ_FMU=build/sanitize/HydraulicCylinderLuGre.fmu \
+HYDROCYL_FUZZ_SEQUENCES="$sequences" \
+HYDROCYL_FUZZ_SUMMARY=build/fmu-fuzz-summary.json \
+    .venv/bin/python -m pytest tests/test_fmu_fuzz.py -q -s -p no:cacheprovider
