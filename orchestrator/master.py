@@ -80,7 +80,8 @@ def simulate(scenario: Scenario, *, mode: str | None = None, noisy: bool = False
     """Run one closed-loop scenario and return what it recorded.
 
     mode overrides the scenario's controller mode ("none", "fixed", "varying"); noisy applies
-    the scenario's seeded sensor noise. A plant failure or an interrupt ends the run early with
+    the scenario's seeded sensor noise. A plant that refuses its parameters raises PlantError
+    (nothing ran); a plant failure while stepping, or an interrupt, ends the run early with
     everything recorded up to then (see RunResult.status).
     """
     return ClosedLoop(scenario, mode=mode, noisy=noisy, fmu=fmu).run(progress)

@@ -87,8 +87,11 @@ def _unconverted(dll, name: str):
     return function
 
 
-class PlantError(Exception):
-    """The plant FMU refused a call or failed a step; ``time`` is where it stopped (s)."""
+class PlantError(UserError):
+    """The plant FMU refused a call or failed a step; ``time`` is where it stopped (s).
+
+    A UserError: refused parameters are the user's to fix, and the CLI prints the FMU's
+    messages without a traceback."""
 
     def __init__(self, message: str, time: float | None = None):
         super().__init__(message)

@@ -119,3 +119,14 @@ def test_an_fmu_without_the_variables_is_refused_by_name(tmp_path):
     scenario = load_scenario("fig1", overrides={"variables.y": "position"})
     with pytest.raises(UserError, match="has no variable 'position' \\(mapped from 'y'\\)"):
         simulate(scenario)
+
+
+def test_plant_refusing_its_parameters_is_a_clear_cli_error(tmp_path, capsys):
+    # H = 0.05 m puts the nominal start y_N(0) = 0.1 m outside the stroke: the FMU's own check.
+    scenario = tmp_path / "short_stroke.toml"
+    from orchestrator.scenario import SCENARIO_DIR
+    scenario.write_text((SCENARIO_DIR / "fig1.toml").read_text().replace("[trajectory]", "[plant]\nH = 0.05\n\n[trajectory]"))
+    assert cli_main(["run", str(scenario), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "hydrocyl: error: the plant FMU refused its initialization" in err
+    assert "y_start" in err
