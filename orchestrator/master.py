@@ -29,10 +29,6 @@ NOMINAL = ("y_nom", "v_nom", "a_nom", "jerk_nom")
 NOMINAL_UNITS = ("m", "m/s", "m/s2", "m/s3")
 
 
-class Interrupted(Exception):
-    """SIGINT or SIGTERM arrived during a run."""
-
-
 @dataclass
 class RunResult:
     """What a closed-loop run recorded, one row per control step (t_k, before the step).
@@ -56,23 +52,44 @@ class RunResult:
         return len(self.data["time"])
 
 
-@contextmanager
-def _stop_on_signals():
-    """Turn SIGINT and SIGTERM into Interrupted while a run is stepping, so the loop can keep
-    what it recorded; handlers are installed only in the main thread (signal's rule)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
+class SignalLatch:
+    """Latches SIGINT and SIGTERM instead of acting on them, while ``deferring()`` is active.
 
-    def handler(signum, frame):
-        raise Interrupted(signal.Signals(signum).name)
+    A handler that raised an exception could fire anywhere, also inside a ctypes callback of
+    the FMU's logger, where ctypes swallows it, or while the files of a run are written; a
+    latched signal is seen by the loop between two control steps, which ends the run with what
+    it recorded, and by whoever writes the files afterwards. Handlers are installed only in
+    the main thread (the signal module's rule); nested ``deferring()`` share one installation.
+    """
 
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
+    def __init__(self) -> None:
+        self.received: str | None = None
+        self._depth = 0
+        self._previous: dict = {}
+
+    def _handler(self, signum, frame) -> None:
+        if self.received is None:
+            self.received = signal.Signals(signum).name
+
+    @contextmanager
+    def deferring(self):
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        if self._depth == 0:
+            self.received = None
+            self._previous = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        self._depth += 1
+        try:
+            yield self
+        finally:
+            self._depth -= 1
+            if self._depth == 0:
+                for s, h in self._previous.items():
+                    signal.signal(s, h)
+
+
+SIGNALS = SignalLatch()
 
 
 def simulate(scenario: Scenario, *, mode: str | None = None, noisy: bool = False,
@@ -81,7 +98,7 @@ def simulate(scenario: Scenario, *, mode: str | None = None, noisy: bool = False
 
     mode overrides the scenario's controller mode ("none", "fixed", "varying"); noisy applies
     the scenario's seeded sensor noise. A plant that refuses its parameters raises PlantError
-    (nothing ran); a plant failure while stepping, or an interrupt, ends the run early with
+    (nothing ran); a plant failure while stepping, or SIGINT/SIGTERM, ends the run early with
     everything recorded up to then (see RunResult.status).
     """
     return ClosedLoop(scenario, mode=mode, noisy=noisy, fmu=fmu).run(progress)
@@ -135,8 +152,11 @@ class ClosedLoop:
         bar = _progress_bar(steps, f"{scenario.name} {settings.mode}", progress)
         start = time.perf_counter()
         try:
-            with _stop_on_signals():
+            with SIGNALS.deferring() as latch:
                 for t, F_d, (y_n, v_n, a_n, j_n), (dy, dv, da) in per_step:
+                    if latch.received:
+                        status, message = "interrupted", f"interrupted by {latch.received}"
+                        break
                     set_inputs(U, F_d)  # F_d(t_k), U held from the previous period
                     measured = read_outputs()[:]
                     record_measured(measured)
@@ -151,8 +171,6 @@ class ClosedLoop:
                         bar.update(100)
         except PlantError as error:
             status, message = "failed", str(error)
-        except Interrupted as error:
-            status, message = "interrupted", f"interrupted by {error}"
         finally:
             self.stepping_seconds = time.perf_counter() - start
             if bar is not None:

@@ -5,7 +5,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from orchestrator.master import RunResult, simulate
+from orchestrator.master import SIGNALS, RunResult, simulate
 from orchestrator.metrics import compute_metrics
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.results import write_csv, write_json
@@ -60,8 +60,11 @@ def register(subparsers) -> None:
 
 def main(args) -> int:
     scenario = load_scenario(args.scenario)
-    result = simulate(scenario, mode=args.mode, noisy=args.noisy, fmu=args.fmu, progress=True)
-    csv_path, json_path, info = write_run(scenario, result, args.out)
+    # A signal during the run ends it (status "interrupted"); one while the files are written
+    # waits until they are.
+    with SIGNALS.deferring():
+        result = simulate(scenario, mode=args.mode, noisy=args.noisy, fmu=args.fmu, progress=True)
+        csv_path, json_path, info = write_run(scenario, result, args.out)
     m = info["metrics"]
     print(f"{scenario.name} mode={result.mode}{' noisy' if result.noisy else ''}: {result.status}, "
           f"{result.steps} of {info['steps_planned']} steps; position error rms "

@@ -45,6 +45,7 @@ from orchestrator.cli import UserError
 from orchestrator.master import RunResult, simulate
 from orchestrator.metrics import compute_metrics
 from orchestrator.paths import DEFAULT_FMU
+from orchestrator.plant import PlantError
 from orchestrator.scenario import (MODES, Scenario, ScenarioError, apply_overrides,
                                    parse_scenario, scenario_path)
 
@@ -473,7 +474,8 @@ def base_value(scenario: Scenario, key: str):
 
 def execute_run(job: tuple[RunContext, Run]) -> dict:
     """Run one closed loop and return its row of the results table. Failures of the run are
-    returned as rows with status "failed"; a UserError (the worker has no FMU at the path)
+    returned as rows with status "failed" (a plant refusing the parameters too); another
+    UserError (the worker has no FMU at the path)
     propagates, so that the run counts as lost, not failed."""
     context, run = job
     row = {"run_id": run.run_id, "sweep": context.sweep, "scenario": context.scenario_name,
@@ -487,6 +489,9 @@ def execute_run(job: tuple[RunContext, Run]) -> dict:
         metrics = flatten_metrics(compute_metrics(result, U_max))
         row["metrics"] = {name: metrics[name] for name in context.metrics}
         row["status"], row["message"] = result.status, result.message
+    except PlantError as error:  # the plant refused this run's parameters: its result
+        row["message"] = f"{type(error).__name__}: {error}"
+        return row
     except UserError:
         raise
     except Exception as error:  # any failure of the run is its result, recorded in the table

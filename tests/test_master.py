@@ -130,3 +130,28 @@ def test_plant_refusing_its_parameters_is_a_clear_cli_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "hydrocyl: error: the plant FMU refused its initialization" in err
     assert "y_start" in err
+
+
+def test_signals_are_latched_while_deferring_and_restored_after():
+    import os
+    import signal
+    before = signal.getsignal(signal.SIGTERM)
+    with master.SIGNALS.deferring() as latch:
+        with master.SIGNALS.deferring():  # nested: one installation
+            os.kill(os.getpid(), signal.SIGTERM)
+        assert latch.received == "SIGTERM"  # latched, the process lives on
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_sigint_during_a_run_ends_it_keeping_every_step():
+    import os
+    import signal
+    import threading
+    scenario = load_scenario("fig3", overrides={"duration": 120.0})
+    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    run = simulate(scenario, mode="varying")
+    timer.join()
+    assert run.status == "interrupted" and run.message == "interrupted by SIGINT"
+    assert 0 < run.steps < 120_000
+    assert np.all(np.isfinite(run.data["y"])) and np.all(np.isfinite(run.data["U"]))
