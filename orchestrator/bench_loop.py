@@ -81,6 +81,10 @@ def bench_loop(scenario_name: str = "fig1", repeats: int = 3, fmu: Path = DEFAUL
         (bare_setup, bare_stepping_s), (loop_setup, loop_stepping_s) = best["bare", mode], best["loop", mode]
         bare_run, loop_run = bare_setup + bare_stepping_s, loop_setup + loop_stepping_s
         report["modes"][mode] = {
+            # the summary the JSON schema asks for: the stepping view
+            "us_per_step": loop_stepping_s / steps * 1e6,
+            "realtime_factor": steps * delta / loop_stepping_s,
+            "ratio_to_bare": loop_stepping_s / bare_stepping_s,
             "stepping": {"bare_us_per_step": bare_stepping_s / steps * 1e6,
                          "loop_us_per_step": loop_stepping_s / steps * 1e6,
                          "ratio_to_bare": loop_stepping_s / bare_stepping_s,
@@ -89,6 +93,9 @@ def bench_loop(scenario_name: str = "fig1", repeats: int = 3, fmu: Path = DEFAUL
                         "bare_ms": bare_run * 1e3, "loop_ms": loop_run * 1e3,
                         "ratio_to_bare": loop_run / bare_run,
                         "realtime_factor": steps * delta / loop_run}}
+    bare = report["modes"]["varying"]["stepping"]["bare_us_per_step"]
+    report["bare"] = {"us_per_step": bare, "realtime_factor": delta / (bare * 1e-6),
+                      "replays": "varying"}
     return report
 
 
