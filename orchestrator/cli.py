@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "orchestrator.sweep",
     "orchestrator.bench",
     "orchestrator.build_fmu",
+    "orchestrator.validate",
 )
 
 
