@@ -7,6 +7,8 @@ cd "$(dirname "$0")/.."
 bash ci/setup.sh
 echo "== pytest"
 .venv/bin/python -m pytest "$@"
+echo "== validation of the plant FMU against the Python reference"
+bash ci/validate.sh
 echo "== memory check of the plant FMU"
 bash ci/memcheck.sh
 echo "== FMI call-sequence fuzz of the plant FMU under ASan+UBSan"

@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# CI step: validate the plant FMU against the independent Python reference plant on every
+# input case (exit 1 when any output of any case exceeds its tolerance). The report is kept
+# in build/validation.json.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+.venv/bin/hydrocyl validate --json build/validation.json
