@@ -9,6 +9,7 @@ import importlib
 BENCH_MODULES = (
     "orchestrator.bench_loop",
     "orchestrator.bench_sweep",
+    "orchestrator.bench_plant",
 )
 
 

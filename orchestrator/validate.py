@@ -87,19 +87,21 @@ OUTPUT_CHECKS = {
 
 
 def run_fmu(fmu_path: Path, case: ValidationCase,
-            fmu_overrides: dict[str, float] | None = None) -> dict[str, np.ndarray]:
+            fmu_overrides: dict[str, float] | None = None,
+            rtol: float = FMU_RTOL, atol: float = FMU_ATOL) -> dict[str, np.ndarray]:
     """Every output of the FMU at t_1 .. t_N of ``case`` (SI units), by variable name.
 
     ``fmu_overrides`` are set on the FMU on top of the case's parameters, and on the FMU only:
-    that is how a deliberately broken plant is validated.
+    that is how a deliberately broken plant is validated. ``rtol`` goes to
+    fmi2SetupExperiment and, with ``atol``, to the FMU's solver parameters where it has them.
     """
     names = {v.name for v in unpacked(fmu_path).description.modelVariables}
     parameters = dict(case.parameters) | dict(fmu_overrides or {})
-    for solver_parameter, value in (("rtol", FMU_RTOL), ("atol", FMU_ATOL)):
+    for solver_parameter, value in (("rtol", rtol), ("atol", atol)):
         if solver_parameter in names:
             parameters.setdefault(solver_parameter, value)
     results = np.empty((len(case.U), len(OUTPUTS)))
-    with FmuPlant(fmu_path, parameters, tolerance=FMU_RTOL) as plant:
+    with FmuPlant(fmu_path, parameters, tolerance=rtol) as plant:
         for k, (valve_signal, disturbance) in enumerate(zip(case.U, case.F_d)):
             plant.set_inputs(float(valve_signal), float(disturbance))
             plant.step(k * case.step_size, case.step_size)

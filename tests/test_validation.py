@@ -86,3 +86,15 @@ def test_cli_exit_codes(tmp_path, capsys):
     assert cli_main(["validate", "--fmu", str(tmp_path / "none.fmu")]) == 2
     assert cli_main(["validate", "--fmu", str(fmu_path()), "--fmu-parameter", "mass=3"]) == 2
     assert "mass" in capsys.readouterr().err
+
+
+def test_bench_plant_compares_at_comparable_accuracy(tmp_path):
+    report_path = tmp_path / "bench.json"
+    assert cli_main(["bench", "plant", "--repeats", "1", "--fmu", str(fmu_path()),
+                     "--json", str(report_path)]) == 0
+    report = json.loads(report_path.read_text())
+    assert report["speedup"] == pytest.approx(report["reference"]["seconds"]
+                                              / report["fmu"]["seconds"])
+    # the reference is timed at a tolerance at least as accurate as the FMU's default
+    assert report["reference"]["max_scaled_error"] <= report["fmu"]["max_scaled_error"]
+    assert 0 < report["fmu"]["max_scaled_error"] < 1e-4
