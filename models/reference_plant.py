@@ -18,8 +18,6 @@ from scipy.integrate import solve_ivp
 
 from hydrocyl_models.parameters import check_parameters, default_parameters, output_names
 
-STATE_NAMES = ("y", "v", "p_A", "p_B", "z")
-
 # The reference's own integration tolerances (not the FMU's rtol/atol parameters, which it
 # ignores). Measured against runs at rtol 1e-13, Radau at rtol 1e-9 stays within about 1e-10 of
 # each output's scale on valve steps, with E_oil = 1.8e7 and 1.8e9 Pa alike: three or more

@@ -24,7 +24,7 @@ from orchestrator.plant import OUTPUTS, FmuPlant, PlantError, unpacked
 
 # The FMU's embedded solver is run at this relative tolerance (fmi2SetupExperiment, and the
 # rtol parameter where the FMU has one) and at this absolute tolerance (its atol parameter,
-# relative to each state's nominal scale), 100 times tighter than its defaults (1e-6, 1e-8):
+# relative to each state's nominal scale), 1000 times tighter than its defaults (1e-6, 1e-8):
 # the validation measures the equations, not the default accuracy, so the FMU's own error must
 # sit well below the tolerances below while a wrong term must not.
 FMU_RTOL = 1e-9
@@ -68,7 +68,7 @@ def output_scales(parameters: dict[str, float]) -> dict[str, float]:
     }
 
 
-STATE_REASON = ("1e-6 of the scale (0.5 um of stroke for y): 100 times the FMU's tolerance, "
+STATE_REASON = ("1e-6 of the scale (0.5 um of stroke for y): 1000 times the FMU's rtol, "
                 "so its own error passes, while a 1 % change of any term moves the state by "
                 "1e-3 of the scale or more")
 OUTPUT_CHECKS = {
