@@ -143,15 +143,18 @@ def test_signals_are_latched_while_deferring_and_restored_after():
     assert signal.getsignal(signal.SIGTERM) is before
 
 
-def test_sigint_during_a_run_ends_it_keeping_every_step():
+def test_sigint_during_a_run_ends_it_keeping_every_step(monkeypatch):
     import os
     import signal
-    import threading
-    scenario = load_scenario("fig3", overrides={"duration": 120.0})
-    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
-    run = simulate(scenario, mode="varying")
-    timer.join()
+    real_step = master.FmuPlant.step
+
+    def step_then_signal(self, time, step_size):
+        real_step(self, time, step_size)
+        if abs(time - 0.5) < 1e-9:  # mid-run, so the latch is surely installed
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(master.FmuPlant, "step", step_then_signal)
+    run = simulate(load_scenario("fig3"), mode="varying")
     assert run.status == "interrupted" and run.message == "interrupted by SIGINT"
-    assert 0 < run.steps < 120_000
+    assert run.steps == 501  # the step that was signalled completed; none after it ran
     assert np.all(np.isfinite(run.data["y"])) and np.all(np.isfinite(run.data["U"]))
