@@ -46,6 +46,11 @@ def _timed(function, repeats: int):
     return best, result
 
 
+# Tighter FMU tolerances also compared (the validation runs the FMU at 1e-9): the ratio depends
+# on the accuracy asked for, so it is reported at each.
+FMU_RTOL_LADDER = (1e-8, 1e-9)
+
+
 def bench_plant(fmu_path: Path, case_name: str, repeats: int) -> dict:
     if not Path(fmu_path).exists():
         raise UserError(f"no FMU at {fmu_path} (build it with 'hydrocyl build-fmu')")
@@ -54,55 +59,63 @@ def bench_plant(fmu_path: Path, case_name: str, repeats: int) -> dict:
     scales = output_scales(plant.parameters)
     truth = plant.simulate(case.step_size, case.U, case.F_d, rtol=TRUTH_RTOL, atol=TRUTH_ATOL)
 
-    defaults = default_parameters()
-    fmu_rtol, fmu_atol = defaults["rtol"], defaults["atol"]
-    fmu_seconds, fmu_run = _timed(
-        lambda: run_fmu(Path(fmu_path), case, rtol=fmu_rtol, atol=fmu_atol), repeats)
-    fmu_errors = scaled_error(fmu_run, truth, scales)
-    fmu_error = max(fmu_errors.values())
+    def matched(fmu_rtol: float, fmu_atol: float) -> dict:
+        """The FMU at these tolerances against the reference at the loosest rtol of the
+        ladder that is at least as accurate, both timed here, side by side."""
+        fmu_seconds, fmu_run = _timed(
+            lambda: run_fmu(Path(fmu_path), case, rtol=fmu_rtol, atol=fmu_atol), repeats)
+        fmu_errors = scaled_error(fmu_run, truth, scales)
+        fmu_error = max(fmu_errors.values())
+        ladder = []
+        for rtol in REFERENCE_RTOL_LADDER:
+            seconds, run = _timed(lambda: plant.simulate(case.step_size, case.U, case.F_d,
+                                                         rtol=rtol, atol=rtol / 100), 1)
+            errors = scaled_error(run, truth, scales)
+            ladder.append({"rtol": rtol, "seconds": seconds, "max_scaled_error": max(errors.values())})
+            if max(errors.values()) <= fmu_error:
+                break
+        else:
+            raise RuntimeError(f"the reference did not reach the FMU's accuracy at rtol {fmu_rtol:g}")
+        reference_seconds, reference_run = _timed(
+            lambda: plant.simulate(case.step_size, case.U, case.F_d, rtol=rtol, atol=rtol / 100),
+            repeats)
+        reference_errors = scaled_error(reference_run, truth, scales)
+        return {
+            "fmu": {"seconds": fmu_seconds, "rtol": fmu_rtol, "atol": fmu_atol,
+                    "max_scaled_error": fmu_error, "scaled_errors": fmu_errors},
+            "reference": {"seconds": reference_seconds, "method": REFERENCE_METHOD,
+                          "rtol": rtol, "atol": rtol / 100,
+                          "max_scaled_error": max(reference_errors.values()),
+                          "scaled_errors": reference_errors, "ladder": ladder},
+            "speedup": reference_seconds / fmu_seconds,
+        }
 
-    ladder = []
-    for rtol in REFERENCE_RTOL_LADDER:
-        seconds, run = _timed(lambda: plant.simulate(case.step_size, case.U, case.F_d,
-                                                     rtol=rtol, atol=rtol / 100), 1)
-        errors = scaled_error(run, truth, scales)
-        ladder.append({"rtol": rtol, "seconds": seconds, "max_scaled_error": max(errors.values())})
-        if max(errors.values()) <= fmu_error:
-            break
-    else:
-        raise RuntimeError("the reference did not reach the FMU's accuracy on the ladder")
-    # Time the chosen reference setting as often as the FMU, side by side in this run.
-    reference_seconds, reference_run = _timed(
-        lambda: plant.simulate(case.step_size, case.U, case.F_d, rtol=rtol, atol=rtol / 100),
-        repeats)
-    reference_errors = scaled_error(reference_run, truth, scales)
+    defaults = default_parameters()
+    at_default = matched(defaults["rtol"], defaults["atol"])
     return {
         "case": case.name, "description": case.description, "steps": len(case.U),
         "step_size_s": case.step_size, "repeats": repeats,
         "accuracy_measure": "max over outputs of max |error| / validation scale, against "
                             f"the reference at rtol {TRUTH_RTOL:g}",
-        "fmu": {"seconds": fmu_seconds, "rtol": fmu_rtol, "atol": fmu_atol,
-                "max_scaled_error": fmu_error, "scaled_errors": fmu_errors},
-        "reference": {"seconds": reference_seconds, "method": REFERENCE_METHOD,
-                      "rtol": rtol, "atol": rtol / 100,
-                      "max_scaled_error": max(reference_errors.values()),
-                      "scaled_errors": reference_errors, "ladder": ladder},
-        "speedup": reference_seconds / fmu_seconds,
+        # the headline: the FMU as the project uses it, at its default tolerances
+        **at_default,
+        "by_accuracy": [at_default] + [matched(rtol, rtol / 100) for rtol in FMU_RTOL_LADDER],
     }
 
 
 def main(args) -> int:
     report = bench_plant(args.fmu, args.case, args.repeats)
-    fmu, reference = report["fmu"], report["reference"]
     print(f"case {report['case']}: {report['steps']} communication steps of "
           f"{report['step_size_s'] * 1e3:g} ms, fastest of {report['repeats']} runs")
-    print(f"accuracy: {report['accuracy_measure']}")
-    print(f"  FMU        rtol {fmu['rtol']:<6g} {fmu['seconds'] * 1e3:9.1f} ms   "
-          f"error {fmu['max_scaled_error']:.2e}")
-    print(f"  reference  rtol {reference['rtol']:<6g} {reference['seconds'] * 1e3:9.1f} ms   "
-          f"error {reference['max_scaled_error']:.2e}   ({reference['method']}, loosest rtol "
-          "at least as accurate as the FMU)")
-    print(f"speedup (reference time / FMU time): {report['speedup']:.0f}x")
+    print(f"accuracy: {report['accuracy_measure']}; the reference at the loosest rtol at least "
+          f"as accurate as the FMU ({report['reference']['method']})")
+    print(f"  {'FMU rtol':>9} {'time':>9} {'error':>9}   {'ref. rtol':>9} {'time':>9} {'error':>9}   speedup")
+    for row in report["by_accuracy"]:
+        fmu, reference = row["fmu"], row["reference"]
+        print(f"  {fmu['rtol']:>9g} {fmu['seconds'] * 1e3:>6.1f} ms {fmu['max_scaled_error']:>9.2e}   "
+              f"{reference['rtol']:>9g} {reference['seconds'] * 1e3:>6.0f} ms "
+              f"{reference['max_scaled_error']:>9.2e}   {row['speedup']:>6.0f}x")
+    print(f"speedup at the FMU's default tolerance (reference time / FMU time): {report['speedup']:.0f}x")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(report, indent=2))

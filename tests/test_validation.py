@@ -98,3 +98,8 @@ def test_bench_plant_compares_at_comparable_accuracy(tmp_path):
     # the reference is timed at a tolerance at least as accurate as the FMU's default
     assert report["reference"]["max_scaled_error"] <= report["fmu"]["max_scaled_error"]
     assert 0 < report["fmu"]["max_scaled_error"] < 1e-4
+    assert report["by_accuracy"][0]["speedup"] == report["speedup"]
+    for row in report["by_accuracy"]:
+        assert row["reference"]["max_scaled_error"] <= row["fmu"]["max_scaled_error"]
+    errors = [row["fmu"]["max_scaled_error"] for row in report["by_accuracy"]]
+    assert errors == sorted(errors, reverse=True)  # tighter tolerances, smaller errors
