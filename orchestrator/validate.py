@@ -100,12 +100,16 @@ def run_fmu(fmu_path: Path, case: ValidationCase,
     for solver_parameter, value in (("rtol", rtol), ("atol", atol)):
         if solver_parameter in names:
             parameters.setdefault(solver_parameter, value)
-    results = np.empty((len(case.U), len(OUTPUTS)))
+    # Recorded into one flat list of floats: a numpy row per step would cost more than the step.
+    flat: list[float] = []
     with FmuPlant(fmu_path, parameters, tolerance=rtol) as plant:
-        for k, (valve_signal, disturbance) in enumerate(zip(case.U, case.F_d)):
-            plant.set_inputs(float(valve_signal), float(disturbance))
-            plant.step(k * case.step_size, case.step_size)
-            results[k] = plant.outputs()[:]
+        set_inputs, step, outputs, record = plant.set_inputs, plant.step, plant.outputs, flat.extend
+        h = case.step_size
+        for k, (valve_signal, disturbance) in enumerate(zip(case.U.tolist(), case.F_d.tolist())):
+            set_inputs(valve_signal, disturbance)
+            step(k * h, h)
+            record(outputs()[:])
+    results = np.array(flat).reshape(len(case.U), len(OUTPUTS))
     return {name: results[:, i] for i, name in enumerate(OUTPUTS)}
 
 
