@@ -144,7 +144,7 @@ def apply_overrides(raw: dict, overrides: dict[str, Any], path) -> dict:
 
 
 def parse_scenario(raw: dict, name: str, source: str) -> Scenario:
-    checker = _Checker(source)
+    checker = TomlChecker(source)
     checker.keys(raw, "", {"description", "duration", "plant", "rough_model", "trajectory",
                            "disturbance", "controller", "noise", "variables", "figure"},
                  required={"duration", "trajectory", "controller"})
@@ -200,14 +200,17 @@ def parse_scenario(raw: dict, name: str, source: str) -> Scenario:
                     variables=variables, figure=figure)
 
 
-class _Checker:
-    """Type checks of a parsed TOML document, with errors naming the file and the key."""
+class TomlChecker:
+    """Type checks of a parsed TOML document, with errors (of class ``error``) naming the file
+    and the key; sweep files use it too."""
+
+    error = ScenarioError
 
     def __init__(self, source: str):
         self.source = source
 
     def fail(self, key: str, problem: str):
-        raise ScenarioError(f"{self.source}: {key}: {problem}")
+        raise self.error(f"{self.source}: {key}: {problem}")
 
     def keys(self, table: dict, prefix: str, allowed: set[str], required: set[str] = frozenset()):
         for key in table:

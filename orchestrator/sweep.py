@@ -46,7 +46,7 @@ from orchestrator.master import RunResult, simulate
 from orchestrator.metrics import compute_metrics
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.plant import PlantError
-from orchestrator.scenario import (MODES, Scenario, ScenarioError, apply_overrides,
+from orchestrator.scenario import (MODES, Scenario, ScenarioError, TomlChecker, apply_overrides,
                                    parse_scenario, scenario_path)
 
 SWEEP_DIR = Path(parameters.__file__).with_name("sweeps")
@@ -274,21 +274,10 @@ def parse_sweep(raw: dict, name: str, source: str, directory: Path) -> SweepSpec
                      plot_metrics=plot_metrics, plot_against=plot_against)
 
 
-class _Checker:
-    """Type checks of a parsed sweep file, with errors naming the file and the key."""
+class _Checker(TomlChecker):
+    """The scenario files' checks, and those only sweep files need."""
 
-    def __init__(self, source: str):
-        self.source = source
-
-    def fail(self, key: str, problem: str):
-        raise SweepError(f"{self.source}: {key}: {problem}")
-
-    def keys(self, table: dict, prefix: str, allowed: set[str], required: set[str] = frozenset()):
-        for key in table:
-            if key not in allowed:
-                self.fail(prefix + key, f"unknown key (allowed: {', '.join(sorted(allowed))})")
-        for key in sorted(required - set(table)):
-            self.fail(prefix + key, "missing")
+    error = SweepError
 
     def typed(self, table: dict, key: str, kind: type, what: str, default=None, prefix: str = ""):
         if key not in table:
@@ -297,12 +286,6 @@ class _Checker:
         if isinstance(value, bool) or not isinstance(value, kind):
             self.fail(prefix + key, f"must be {what}, not {type(value).__name__}")
         return value
-
-    def table(self, raw: dict, key: str) -> dict:
-        value = raw.get(key, {})
-        if not isinstance(value, dict):
-            self.fail(key, f"must be a table, not {type(value).__name__}")
-        return dict(value)
 
     def string_list(self, table: dict, key: str, allowed: Iterable[str], default=None,
                     prefix: str = "") -> tuple[str, ...]:
