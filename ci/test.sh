@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # The whole test suite, as CI runs it (the README's test command runs this).
 # Fails when any step fails; pytest's "no tests collected" (exit 5) is a failure too.
+# The main pytest run comes last, so that its summary closes the log.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 bash ci/setup.sh
-echo "== pytest"
-.venv/bin/python -m pytest "$@"
 echo "== validation of the plant FMU against the Python reference"
 bash ci/validate.sh
 echo "== memory check of the plant FMU"
 bash ci/memcheck.sh
 echo "== FMI call-sequence fuzz of the plant FMU under ASan+UBSan"
 bash ci/fuzz.sh
+echo "== pytest"
+.venv/bin/python -m pytest "$@"
