@@ -13,12 +13,12 @@ from orchestrator import __version__
 
 # Modules that provide commands, in the order ``--help`` lists them.
 COMMAND_MODULES = (
+    "orchestrator.build_fmu",
+    "orchestrator.validate",
     "orchestrator.run",
     "orchestrator.reproduce",
     "orchestrator.sweep",
     "orchestrator.bench",
-    "orchestrator.build_fmu",
-    "orchestrator.validate",
 )
 
 
