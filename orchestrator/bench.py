@@ -4,6 +4,7 @@ Each target lives in its own module, which provides ``register_bench(subparsers)
 """
 from __future__ import annotations
 
+import argparse
 import importlib
 
 BENCH_MODULES = (
@@ -11,6 +12,17 @@ BENCH_MODULES = (
     "orchestrator.bench_sweep",
     "orchestrator.bench_plant",
 )
+
+
+def positive_int(text: str) -> int:
+    """argparse type of --repeats and the like: a whole number of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is less than 1")
+    return value
 
 
 def register(subparsers) -> None:

@@ -18,10 +18,12 @@ import json
 import time
 from pathlib import Path
 
+from orchestrator.bench import positive_int
+from orchestrator.controller import MODES
 from orchestrator.master import ClosedLoop
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.plant import FmuPlant
-from orchestrator.scenario import MODES, load_scenario
+from orchestrator.scenario import load_scenario
 
 
 def bare_stepping(scenario, valve_signals, disturbance, fmu: Path) -> tuple[float, float]:
@@ -104,7 +106,7 @@ def register_bench(targets) -> None:
         "loop", help="closed loop per mode vs bare FMU stepping (us per step, real-time factor)",
         description=__doc__.split("\n\n")[0].split(": ", 1)[1])
     parser.add_argument("--scenario", default="fig1", help="scenario to run (default: fig1)")
-    parser.add_argument("--repeats", type=int, default=3, help="interleaved repetitions, fastest kept (default: 3)")
+    parser.add_argument("--repeats", type=positive_int, default=3, help="interleaved repetitions, fastest kept (default: 3)")
     parser.add_argument("--noisy", action="store_true", help="with the scenario's seeded sensor noise")
     parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help="the plant FMU")
     parser.add_argument("--json", type=Path, help="also write the numbers to this JSON file")

@@ -18,6 +18,7 @@ import numpy as np
 from hydrocyl_models.parameters import default_parameters, output_names
 from hydrocyl_models.reference_plant import REFERENCE_METHOD, ReferencePlant
 from hydrocyl_models.validation_cases import case_names, validation_cases
+from orchestrator.bench import positive_int
 from orchestrator.cli import UserError
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.validate import output_scales, run_fmu
@@ -62,6 +63,8 @@ def bench_plant(fmu_path: Path, case_name: str, repeats: int) -> dict:
     def matched(fmu_rtol: float, fmu_atol: float) -> dict:
         """The FMU at these tolerances against the reference at the loosest rtol of the
         ladder that is at least as accurate, both timed here, side by side."""
+        # One untimed run first: reading and extracting the FMU happens once per process.
+        run_fmu(Path(fmu_path), case, rtol=fmu_rtol, atol=fmu_atol)
         fmu_seconds, fmu_run = _timed(
             lambda: run_fmu(Path(fmu_path), case, rtol=fmu_rtol, atol=fmu_atol), repeats)
         fmu_errors = scaled_error(fmu_run, truth, scales)
@@ -128,7 +131,7 @@ def register_bench(targets) -> None:
         description=__doc__.split("\n\n")[0].split(": ", 1)[1])
     parser.add_argument("--case", default="random", choices=case_names(),
                         help="validation case to run (default: random)")
-    parser.add_argument("--repeats", type=int, default=3,
+    parser.add_argument("--repeats", type=positive_int, default=3,
                         help="repetitions of each timed run, fastest kept (default: 3)")
     parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help="the plant FMU")
     parser.add_argument("--json", type=Path, help="also write the numbers to this JSON file")

@@ -19,6 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from orchestrator.bench import positive_int
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.sweep import (LocalPoolExecutor, SerialExecutor, default_workers, expand_runs,
                                 load_sweep, run_sweep)
@@ -72,7 +73,7 @@ def register_bench(targets) -> None:
         description=__doc__.split("\n\n")[0].split(": ", 1)[1])
     parser.add_argument("--spec", default="gamma", help="sweep file or shipped sweep to run (default: gamma)")
     parser.add_argument("--workers", type=int, help="pool size (default: all cores)")
-    parser.add_argument("--repeats", type=int, default=3, help="interleaved repetitions, fastest kept (default: 3)")
+    parser.add_argument("--repeats", type=positive_int, default=3, help="interleaved repetitions, fastest kept (default: 3)")
     parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help="the plant FMU")
     parser.add_argument("--json", type=Path, help="also write the numbers to this JSON file")
     parser.set_defaults(func=main)

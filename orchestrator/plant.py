@@ -33,6 +33,8 @@ from fmpy.logging import addLoggerProxy
 
 from orchestrator.cli import UserError
 
+# The order in which the master loop reads (and unpacks) the plant's outputs, by name; the FMU's
+# own order (its value references) may differ.
 OUTPUTS = ("y", "v", "a", "jerk", "p_A", "p_B", "F_f", "z")
 INPUTS = ("U", "F_d")
 STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
@@ -114,7 +116,10 @@ class FmuPlant:
             raise UserError(f"no FMU at {fmu_path} (build it with 'hydrocyl build-fmu')")
         self.messages: deque[str] = deque(maxlen=200)
         mapping = dict(variables or {})
-        fmu = unpacked(fmu_path)
+        try:
+            fmu = unpacked(fmu_path)
+        except Exception as error:  # fmpy raises zipfile, XML and its own errors alike
+            raise UserError(f"{fmu_path} is not a readable FMU: {error}") from None
         description = fmu.description
         if description.coSimulation is None:
             raise UserError(f"{fmu_path} is not a co-simulation FMU")

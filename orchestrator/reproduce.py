@@ -1,4 +1,5 @@
-"""``hydrocyl reproduce``: the paper's three studies (Figs. 1-3), each in all three modes,
+"""``hydrocyl reproduce``: the paper's three studies (Figs. 1-3) and our stiff-friction variant
+of Fig. 1, each in all three modes,
 noise-free and with the scenario's seeded sensor noise; figures laid out like the paper's and a
 Markdown table comparing the modes."""
 from __future__ import annotations
@@ -11,8 +12,9 @@ from orchestrator.master import simulate
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.plots import paper_figure
 from orchestrator.results import write_json
-from orchestrator.run import write_run
-from orchestrator.scenario import MODES, load_scenario
+from orchestrator.run import output_folder, write_run
+from orchestrator.controller import MODES
+from orchestrator.scenario import load_scenario
 
 SCENARIOS = ("fig1", "fig2", "fig3", "stiff_friction")
 RUN_MODES = ("varying", "fixed", "none")
@@ -35,7 +37,7 @@ TIE = 0.01
 
 def reproduce(out: Path, fmu: Path = DEFAULT_FMU, scenarios=SCENARIOS) -> dict:
     """Run everything, write figures, runs and tables into ``out``; return the summary."""
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     runs_dir = out / "runs"
     summary: dict = {}
     jobs = [(name, noisy, mode) for name in scenarios for noisy in (False, True) for mode in RUN_MODES]
@@ -100,9 +102,10 @@ def verdict(runs: dict, key: str, unit: str, factor: float) -> str:
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "reproduce", help="reproduce the paper's Figs. 1-3: all scenarios, all modes, figures and tables",
-        description="Run the paper's three studies (models/scenarios/fig1..3) in the modes "
+        description="Run the paper's three studies (models/scenarios/fig1..3) and our "
+        "stiff_friction variant of fig1 in the modes "
         f"{', '.join(MODES)}, noise-free and with each scenario's seeded sensor noise. Writes "
-        "OUT/figN.png and OUT/figN_noisy.png (left column varying, right fixed, rows as in the "
+        "OUT/<scenario>.png and OUT/<scenario>_noisy.png (left column varying, right fixed, rows as in the "
         "paper's captions), OUT/results.md (the comparison table), OUT/summary.json and every "
         "run's CSV and metrics in OUT/runs/.")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")

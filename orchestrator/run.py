@@ -5,15 +5,25 @@ import dataclasses
 import sys
 from pathlib import Path
 
+from orchestrator.cli import UserError
+from orchestrator.controller import MODES
 from orchestrator.master import SIGNALS, RunResult, simulate
 from orchestrator.metrics import compute_metrics
-from orchestrator.paths import DEFAULT_FMU
+from orchestrator.paths import DEFAULT_FMU, PROJECT_ROOT
 from orchestrator.results import write_csv, write_json
-from orchestrator.scenario import MODES, Scenario, load_scenario
+from orchestrator.scenario import Scenario, load_scenario
 
 
 def run_name(scenario: str, mode: str, noisy: bool) -> str:
     return f"{scenario}_{mode}" + ("_noisy" if noisy else "")
+
+
+def _shown_path(path: str) -> str:
+    """A path inside the project relative to its root (the same on every clone), else as is."""
+    try:
+        return str(Path(path).resolve().relative_to(PROJECT_ROOT))
+    except ValueError:
+        return path
 
 
 def summary(scenario: Scenario, result: RunResult) -> dict:
@@ -21,7 +31,7 @@ def summary(scenario: Scenario, result: RunResult) -> dict:
     U_max = scenario.plant_parameters()["U_max"]
     return {
         "scenario": scenario.name,
-        "source": scenario.source,
+        "source": _shown_path(scenario.source),
         "mode": result.mode,
         "noisy": result.noisy,
         "status": result.status,
@@ -34,8 +44,17 @@ def summary(scenario: Scenario, result: RunResult) -> dict:
     }
 
 
+def output_folder(out: Path) -> Path:
+    """``out``, created if need be; a UserError before any work when it cannot be."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UserError(f"cannot create the output folder {out}: {error.strerror}") from None
+    return out
+
+
 def write_run(scenario: Scenario, result: RunResult, out: Path) -> tuple[Path, Path, dict]:
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     stem = run_name(scenario.name, result.mode, result.noisy)
     csv_path, json_path = out / f"{stem}.csv", out / f"{stem}.json"
     write_csv(result, csv_path)
@@ -50,7 +69,7 @@ def register(subparsers) -> None:
         description="Run one closed-loop scenario: the plant FMU stepped every control period "
         "under the adaptive controller. Writes OUT/<scenario>_<mode>[_noisy].csv (every plant "
         "output and controller signal, headed 'name [unit]') and the matching .json (metrics).")
-    parser.add_argument("scenario", help="a scenario file, or the name of a shipped one (fig1, fig2, fig3)")
+    parser.add_argument("scenario", help="a scenario file, or the name of a shipped one (fig1, fig2, fig3, stiff_friction)")
     parser.add_argument("--mode", choices=MODES, help="controller mode (default: the scenario's)")
     parser.add_argument("--noisy", action="store_true", help="apply the scenario's seeded sensor noise")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
@@ -60,6 +79,7 @@ def register(subparsers) -> None:
 
 def main(args) -> int:
     scenario = load_scenario(args.scenario)
+    output_folder(args.out)
     # A signal during the run ends it (status "interrupted"); one while the files are written
     # waits until they are.
     with SIGNALS.deferring():

@@ -26,7 +26,6 @@ from orchestrator.trajectory import trajectory_from_settings
 SCENARIO_DIR = Path(parameters.__file__).with_name("scenarios")
 FIGURE_ROWS = ("tracking", "tracking_error", "phase", "phase_zoom", "p_A", "p_B", "friction",
                "S_minus_I_norm", "U", "beta")
-MODES = ("none", "fixed", "varying")
 
 
 class ScenarioError(UserError):
@@ -106,7 +105,7 @@ class Scenario:
 def scenario_path(name_or_path: str | Path) -> Path:
     """A path as given, or the name of a shipped scenario (``fig1`` -> models/scenarios/fig1.toml)."""
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
+    if path.suffix == ".toml" or path.is_file():
         return path
     shipped = SCENARIO_DIR / f"{name_or_path}.toml"
     if shipped.exists():
@@ -124,6 +123,8 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
             raw = tomllib.load(f)
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such file") from None
+    except OSError as error:
+        raise ScenarioError(f"{path}: cannot be read: {error.strerror}") from None
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{path}: not valid TOML: {error}") from None
     raw = apply_overrides(raw, overrides or {}, path)
@@ -155,7 +156,7 @@ def parse_scenario(raw: dict, name: str, source: str) -> Scenario:
 
     plant = checker.numbers_table(raw, "plant", parameters.default_parameters())
     rough = checker.numbers_table(raw, "rough_model", dict.fromkeys(ROUGH_MODEL_PARAMETERS))
-    for key in ("y_start", "v_start"):
+    for key in ("y_start", "v_start", "z_start"):
         if key in plant:
             checker.fail(f"plant.{key}", "is set from the nominal trajectory's start (a static start at y_N(0)); remove it")
     try:

@@ -158,3 +158,13 @@ def test_sigint_during_a_run_ends_it_keeping_every_step(monkeypatch):
     assert run.status == "interrupted" and run.message == "interrupted by SIGINT"
     assert run.steps == 501  # the step that was signalled completed; none after it ran
     assert np.all(np.isfinite(run.data["y"])) and np.all(np.isfinite(run.data["U"]))
+
+
+def test_bad_output_folder_and_bad_fmu_are_clear_errors_before_any_work(tmp_path, capsys):
+    assert cli_main(["run", "fig1", "--out", "/proc/no/such/folder"]) == 2
+    assert "cannot create the output folder" in capsys.readouterr().err
+    not_an_fmu = tmp_path / "x.fmu"
+    not_an_fmu.write_text("not a zip")
+    assert cli_main(["run", "fig1", "--fmu", str(not_an_fmu), "--out", str(tmp_path)]) == 2
+    assert "is not a readable FMU" in capsys.readouterr().err
+    assert not list(tmp_path.glob("*.csv"))

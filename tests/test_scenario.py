@@ -60,6 +60,7 @@ def test_unknown_key_in_a_table_is_named(tmp_path):
     ({"plant.mass": 3.0}, r"plant.mass: unknown key"),
     ({"plant.m": -3.0}, r"plant: plant parameter m = -3.0 must be positive"),
     ({"plant.y_start": 0.1}, r"plant.y_start: is set from the nominal trajectory"),
+    ({"plant.z_start": 1e-3}, r"plant.z_start: is set from the nominal trajectory"),
     ({"rough_model.sigma_0": 1.0}, r"rough_model.sigma_0: unknown key"),
     ({"controller.mode": "clever"}, r"controller: .*mode"),
     ({"controller.gamma": "x"}, r"controller.gamma: must be a number"),
@@ -91,3 +92,9 @@ def test_overrides_reach_the_scenario():
     scenario = load_scenario("fig1", overrides={"rough_model.m": 12.5, "controller.mode": "none"})
     assert scenario.rough_model_parameters()["m"] == 12.5
     assert scenario.controller.mode == "none"
+
+
+def test_a_folder_named_like_a_scenario_does_not_hide_it(tmp_path, monkeypatch):
+    (tmp_path / "fig1").mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert load_scenario("fig1").name == "fig1"
