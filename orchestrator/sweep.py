@@ -42,11 +42,12 @@ import numpy as np
 
 from hydrocyl_models import parameters
 from orchestrator.cli import UserError
+from orchestrator.controller import MODES
 from orchestrator.master import RunResult, simulate
 from orchestrator.metrics import compute_metrics
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.plant import PlantError
-from orchestrator.scenario import (MODES, Scenario, ScenarioError, TomlChecker, apply_overrides,
+from orchestrator.scenario import (Scenario, ScenarioError, TomlChecker, apply_overrides,
                                    parse_scenario, scenario_path)
 
 SWEEP_DIR = Path(parameters.__file__).with_name("sweeps")

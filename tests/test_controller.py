@@ -256,3 +256,18 @@ def test_default_settings_are_the_documented_ones():
 def test_bad_settings_are_named(settings, name):
     with pytest.raises(ValueError, match=rf"^{name} ="):
         ControllerSettings(**settings)
+
+
+@pytest.mark.parametrize("mode", ["none", "fixed", "varying"])
+def test_step_desired_jerk_is_eq_15_of_pid(mode):
+    """The step writes eq. 15 out in place (its hot path); it must equal pid.desired_jerk."""
+    from orchestrator.pid import desired_jerk, pid_gains
+    rng = np.random.default_rng(5)
+    settings = ControllerSettings(mode=mode)
+    controller = Controller(settings, RoughModel({}))
+    gains = pid_gains(settings.poles)
+    for _ in range(50):
+        y, v, a, y_n, v_n, a_n, j_n = rng.normal(size=7) * [0.1, 0.1, 1, 0.1, 0.1, 1, 10]
+        controller.step(0.25 + y, v, a, 2.5e6, 4e6, 0.25 + y_n, v_n, a_n, j_n)
+        expected = desired_jerk(j_n, (0.25 + y) - (0.25 + y_n), v - v_n, a - a_n, gains)
+        assert controller.jerk_desired == pytest.approx(expected, rel=1e-12, abs=1e-9)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hydrocyl_models.parameters import default_parameters
-from test_fmu_support import OUTPUTS, Plant, simulate
+from test_fmu_support import OUTPUTS, simulate
 
 STIFF = {"E_oil": 1.8e9, "sigma_0": 1e6, "sigma_1": 100.0}
 END = 2.0

@@ -10,8 +10,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2CoSimulation, fmi2LastSuccessfulTime, fmi2ModelExchange
 
 from hydrocyl_models.parameters import default_parameters
-from orchestrator.paths import MODEL_NAME
-from test_fmu_support import DISCARD, ERROR, OK, Plant, model_description, value_references
+from test_fmu_support import DISCARD, ERROR, Plant, model_description, value_references
 
 
 def _raises_error(call, *args, **kwargs):
