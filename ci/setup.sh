@@ -5,6 +5,15 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PYTHON=${PYTHON:-python3}
+# The toolchain: a C compiler (the FMU) and venv; Debian's packages where they are missing.
+missing=""
+command -v gcc >/dev/null || missing="$missing gcc libc6-dev"
+"$PYTHON" -c "import ensurepip, venv" 2>/dev/null || missing="$missing python3-venv"
+if [ -n "$missing" ]; then
+    echo "== installing$missing"
+    sudo=""; [ "$(id -u)" -eq 0 ] || sudo=sudo
+    $sudo apt-get update -qq && $sudo apt-get install -y -qq $missing
+fi
 if [ ! -x .venv/bin/python ]; then
     echo "== creating the virtual environment in .venv"
     "$PYTHON" -m venv .venv
@@ -16,7 +25,5 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
     .venv/bin/python -m pip install --quiet -e ".[test]"
     touch "$stamp"
 fi
-if .venv/bin/hydrocyl build-fmu --help >/dev/null 2>&1; then
-    echo "== building the plant FMU"
-    .venv/bin/hydrocyl build-fmu
-fi
+echo "== building the plant FMU"
+.venv/bin/hydrocyl build-fmu
