@@ -102,16 +102,22 @@ class Scenario:
         return {k: values[k] for k in ROUGH_MODEL_PARAMETERS} | self.rough_model
 
 
-def scenario_path(name_or_path: str | Path) -> Path:
-    """A path as given, or the name of a shipped scenario (``fig1`` -> models/scenarios/fig1.toml)."""
+def shipped_or_given(name_or_path: str | Path, folder: Path, kind: str, error: type) -> Path:
+    """A path as given (a .toml name or an existing file), or the name of a file shipped in
+    ``folder`` (``fig1`` -> folder/fig1.toml); else ``error`` listing the shipped ones."""
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.is_file():
         return path
-    shipped = SCENARIO_DIR / f"{name_or_path}.toml"
+    shipped = folder / f"{name_or_path}.toml"
     if shipped.exists():
         return shipped
-    names = ", ".join(sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")))
-    raise ScenarioError(f"no scenario file {name_or_path!r} (shipped scenarios: {names})")
+    names = ", ".join(sorted(p.stem for p in folder.glob("*.toml")))
+    raise error(f"no {kind} file {name_or_path!r} (shipped {kind}s: {names})")
+
+
+def scenario_path(name_or_path: str | Path) -> Path:
+    """A path as given, or the name of a shipped scenario (``fig1`` -> models/scenarios/fig1.toml)."""
+    return shipped_or_given(name_or_path, SCENARIO_DIR, "scenario", ScenarioError)
 
 
 def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:

@@ -48,7 +48,7 @@ from orchestrator.metrics import compute_metrics
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.plant import PlantError
 from orchestrator.scenario import (Scenario, ScenarioError, TomlChecker, apply_overrides,
-                                   parse_scenario, scenario_path)
+                                   parse_scenario, scenario_path, shipped_or_given)
 
 SWEEP_DIR = Path(parameters.__file__).with_name("sweeps")
 TABLE_NAME = "runs.jsonl"
@@ -165,14 +165,7 @@ class SweepReport:
 
 def sweep_path(name_or_path: str | Path) -> Path:
     """A path as given, or the name of a shipped sweep (``smoke`` -> models/sweeps/smoke.toml)."""
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        return path
-    shipped = SWEEP_DIR / f"{name_or_path}.toml"
-    if shipped.exists():
-        return shipped
-    names = ", ".join(sorted(p.stem for p in SWEEP_DIR.glob("*.toml")))
-    raise SweepError(f"no sweep file {name_or_path!r} (shipped sweeps: {names})")
+    return shipped_or_given(name_or_path, SWEEP_DIR, "sweep", SweepError)
 
 
 def load_sweep(name_or_path: str | Path) -> SweepSpec:
