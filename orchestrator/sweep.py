@@ -772,6 +772,7 @@ def findings(spec: SweepSpec, report: SweepReport, metric: str) -> list[str]:
                 line += f"; at the scenario's {described}: {value:.4g} ({ratio:.3g} x the min)"
             lines.append(line)
         lines += _paired(spec, report, metric, noisy)
+        lines += _medians_by_grid_value(spec, report, metric, noisy)
         for mode in spec.reference_modes:
             reference = [report.rows.get(run.run_id) for run in report.runs
                          if run.reference and run.mode == mode and run.noisy == noisy]
@@ -797,6 +798,32 @@ def _paired(spec: SweepSpec, report: SweepReport, metric: str, noisy: bool) -> l
             lower = sum(by_mode[first][k] < by_mode[second][k] for k in common)
             lines.append(f"{first} has the lower {metric} than {second} in {lower} of {len(common)} "
                          f"paired runs{' (noisy)' if noisy else ''}")
+    return lines
+
+
+def _medians_by_grid_value(spec: SweepSpec, report: SweepReport, metric: str,
+                           noisy: bool) -> list[str]:
+    """When random draws or other grid keys lie behind each value of a swept grid key: per
+    value, the median of the metric in each mode over those runs (a table, one line a value)."""
+    lines = []
+    for key in spec.grid:
+        groups: dict = {}
+        for run in report.runs:
+            row = report.rows.get(run.run_id)
+            if row and not run.reference and run.noisy == noisy and row["status"] == "completed":
+                value = run.parameters[key]
+                groups.setdefault(json.dumps(_canonical(value)), (value, {}))[1] \
+                    .setdefault(run.mode, []).append(row["metrics"][metric])
+        if not groups or all(len(v) <= 1 for _, by_mode in groups.values() for v in by_mode.values()):
+            continue
+        lines.append(f"median {metric} by {key}{' (noisy)' if noisy else ''}: "
+                     + " | ".join(f"{mode:>10}" for mode in spec.modes))
+        ordered = sorted(groups.values(), key=lambda g: (isinstance(g[0], str), g[0]))
+        for value, by_mode in ordered:
+            cells = " | ".join(f"{np.median(by_mode[m]):>10.4g}" if m in by_mode else f"{'-':>10}"
+                               for m in spec.modes)
+            shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+            lines.append(f"  {shown:>10} ({max(len(v) for v in by_mode.values())} runs each): {cells}")
     return lines
 
 

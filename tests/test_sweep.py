@@ -337,3 +337,35 @@ def test_bench_sweep_reports_the_ratio_and_identical_results():
     assert report["identical_results"] is True
     assert report["workers"] == 2 and report["runs"] == 14
     assert report["efficiency"] == pytest.approx(report["serial_s"] / (report["parallel_s"] * 2))
+
+
+@needs_fmu
+def test_findings_give_the_median_per_grid_value_and_mode(tmp_path):
+    from statistics import median
+
+    from orchestrator.sweep import findings
+    spec = load_sweep(write_spec(tmp_path, """
+scenario = "fig1"
+modes = ["fixed", "varying"]
+noisy = true
+metrics = ["position_error_rms_m"]
+[overrides]
+duration = 0.2
+[parameters]
+"noise.acceleration_std" = { values = [0.001, 0.05] }
+"noise.seed" = { integers = [0, 1000] }
+[random]
+samples = 3
+seed = 7
+"""))
+    report = run_sweep(spec, tmp_path / "out", SerialExecutor())
+    lines = findings(spec, report, "position_error_rms_m")
+    header = [i for i, line in enumerate(lines) if line.startswith("median position_error_rms_m by noise.acceleration_std")]
+    assert len(header) == 1
+    table = lines[header[0] + 1: header[0] + 3]
+    for line, level in zip(table, (0.001, 0.05)):
+        values = [row["metrics"]["position_error_rms_m"] for row in report.rows.values()
+                  if row["parameters"]["noise.acceleration_std"] == level and row["mode"] == "fixed"]
+        assert len(values) == 3
+        assert line.split(":")[0].strip() == f"{level:.4g} (3 runs each)"
+        assert float(line.split(":")[1].split("|")[0]) == pytest.approx(median(values), rel=1e-3)
