@@ -168,3 +168,15 @@ def test_bad_output_folder_and_bad_fmu_are_clear_errors_before_any_work(tmp_path
     assert cli_main(["run", "fig1", "--fmu", str(not_an_fmu), "--out", str(tmp_path)]) == 2
     assert "is not a readable FMU" in capsys.readouterr().err
     assert not list(tmp_path.glob("*.csv"))
+
+
+def test_analytic_jerk_source_observes_the_fmus_jerk_output():
+    scenario = load_scenario("fig1", overrides={"controller.jerk_source": "analytic"})
+    run = simulate(scenario, mode="fixed")
+    assert run.status == "completed"
+    # the observed jerk is the plant's analytic jerk at t_k (the response to U_{k-1})
+    assert np.array_equal(run.data["jerk_observed"], run.data["jerk"])
+    # Measured 27 um RMS, 35 times the backward difference's 0.75 um: the analytic jerk is the
+    # instantaneous one at t_k, the difference the mean over the period the command acted on.
+    error = run.data["y"] - run.data["y_nom"]
+    assert math.sqrt(np.mean(error ** 2)) < 80e-6
