@@ -115,6 +115,19 @@ def shipped_or_given(name_or_path: str | Path, folder: Path, kind: str, error: t
     raise error(f"no {kind} file {name_or_path!r} (shipped {kind}s: {names})")
 
 
+def read_toml(path: Path, error: type) -> dict:
+    """The parsed TOML file, or ``error`` saying why it cannot be read."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise error(f"{path}: no such file") from None
+    except OSError as problem:
+        raise error(f"{path}: cannot be read: {problem.strerror}") from None
+    except tomllib.TOMLDecodeError as problem:
+        raise error(f"{path}: not valid TOML: {problem}") from None
+
+
 def scenario_path(name_or_path: str | Path) -> Path:
     """A path as given, or the name of a shipped scenario (``fig1`` -> models/scenarios/fig1.toml)."""
     return shipped_or_given(name_or_path, SCENARIO_DIR, "scenario", ScenarioError)
@@ -124,15 +137,7 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
     """Read and validate a scenario file; ``overrides`` maps dotted keys (``"rough_model.m"``,
     ``"controller.gamma"``) to values applied before validation (sweeps use this)."""
     path = scenario_path(name_or_path)
-    try:
-        with open(path, "rb") as f:
-            raw = tomllib.load(f)
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such file") from None
-    except OSError as error:
-        raise ScenarioError(f"{path}: cannot be read: {error.strerror}") from None
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"{path}: not valid TOML: {error}") from None
+    raw = read_toml(path, ScenarioError)
     raw = apply_overrides(raw, overrides or {}, path)
     return parse_scenario(raw, name=path.stem, source=str(path))
 

@@ -48,7 +48,7 @@ from orchestrator.metrics import compute_metrics
 from orchestrator.paths import DEFAULT_FMU
 from orchestrator.plant import PlantError
 from orchestrator.scenario import (Scenario, ScenarioError, TomlChecker, apply_overrides,
-                                   parse_scenario, scenario_path, shipped_or_given)
+                                   parse_scenario, read_toml, scenario_path, shipped_or_given)
 
 SWEEP_DIR = Path(parameters.__file__).with_name("sweeps")
 TABLE_NAME = "runs.jsonl"
@@ -172,13 +172,7 @@ def load_sweep(name_or_path: str | Path) -> SweepSpec:
     """Read and validate a sweep file: every key is checked, and every run's scenario is
     validated before anything runs, so a bad value is reported at once, naming the key."""
     path = sweep_path(name_or_path)
-    try:
-        with open(path, "rb") as f:
-            raw = tomllib.load(f)
-    except FileNotFoundError:
-        raise SweepError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as error:
-        raise SweepError(f"{path}: not valid TOML: {error}") from None
+    raw = read_toml(path, SweepError)
     spec = parse_sweep(raw, name=path.stem, source=str(path), directory=path.parent)
     for run in expand_runs(spec):
         _check_run_scenario(spec, run)
