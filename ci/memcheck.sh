@@ -2,7 +2,8 @@
 # Memory check of the plant FMU: the C driver tests/c/fmu_loop.c dlopens the built binary and
 # loops over instantiate / initialize / step / get / FMU states / serialize / errors / free under
 # valgrind; any memory error or leak fails. tests/c/fmu3_loop.c does the same with the FMI 3.0 FMU
-# (co-simulation and model exchange instances). Usage: ci/memcheck.sh [FMU] [LOOPS] [FMU3]
+# (co-simulation with and without intermediate update, and model exchange instances).
+# Usage: ci/memcheck.sh [FMU] [LOOPS] [FMU3]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

@@ -1,4 +1,5 @@
 /* Co-simulation step with the embedded solver: knows no model (see cosimulation.h). */
+#include <math.h>
 #include <string.h>
 
 #include "cosimulation.h"
@@ -13,10 +14,19 @@ void simulation_reset(Simulation *s) {
 
 void simulation_load_start(Simulation *s) { model_start_state(&s->variables, s->x); }
 
+/* The importer's inputs inside a step (InputSource): asked for once per new time. */
+typedef struct {
+    const InputSource *source;
+    double t_end;        /* the importer's times stay in [t_start, t_end] */
+    double asked_time;   /* of the last request; NaN before the first */
+    int failed;          /* a request failed: every later evaluation is NaN, the step fails */
+} GivenInputs;
+
 typedef struct {
     const Simulation *s;
     double t_start;
-    int interpolated;   /* an input derivative is not 0 */
+    int interpolated;    /* an input derivative is not 0 */
+    GivenInputs *given;  /* NULL: the inputs are held or interpolated */
 } RhsContext;
 
 /* The inputs at time t (s->variables holds them at t_start). */
@@ -26,35 +36,49 @@ static void inputs_at(const Simulation *s, double t_start, double t, ModelVariab
     MODEL_INPUTS(INPUT_AT)
 }
 
-static void rhs(const void *context, double t, const double x[N_STATES], double dx[N_STATES]) {
-    const RhsContext *c = (const RhsContext *)context;
-    ModelVariables v;
-    if (!c->interpolated) {
-        model_derivatives(&c->s->variables, x, dx);
-        return;
-    }
-    v = c->s->variables;
-    inputs_at(c->s, c->t_start, t, &v);
-    model_derivatives(&v, x, dx);
+/* Asks the importer for the inputs at t (clamped to the step: a difference quotient of the
+   Rosenbrock method may look just beyond its end); 0 once a request has failed. */
+static int ask_for_inputs(GivenInputs *given, double t) {
+    t = fmin(t, given->t_end);
+    if (given->failed) return 0;
+    if (t == given->asked_time) return 1;
+    given->asked_time = t;
+    if (!given->source->at(given->source->context, t)) given->failed = 1;
+    return !given->failed;
 }
 
-/* The model's state events (model_interface.h) at time t: with the inputs interpolated there. */
+/* The variables the equations see at t: s->variables with the inputs interpolated there, or
+   s->variables themselves once the importer has set the inputs for t; NULL if it failed. */
+static const ModelVariables *variables_at(const RhsContext *c, double t, ModelVariables *buffer) {
+    if (c->given) return ask_for_inputs(c->given, t) ? &c->s->variables : NULL;
+    if (!c->interpolated) return &c->s->variables;
+    *buffer = c->s->variables;
+    inputs_at(c->s, c->t_start, t, buffer);
+    return buffer;
+}
+
+static void rhs(const void *context, double t, const double x[N_STATES], double dx[N_STATES]) {
+    ModelVariables buffer;
+    const ModelVariables *v = variables_at((const RhsContext *)context, t, &buffer);
+    int i;
+    if (v) {
+        model_derivatives(v, x, dx);
+        return;
+    }
+    for (i = 0; i < N_STATES; i++) dx[i] = NAN; /* a failed step (solver.h); the step ends */
+}
+
+/* The model's state events (model_interface.h) at time t: with the inputs of that time. */
 static double state_event_indicator(const void *context, double t, const double x[N_STATES]) {
-    const RhsContext *c = (const RhsContext *)context;
-    ModelVariables v;
-    if (!c->interpolated) return model_state_event_indicator(&c->s->variables, x);
-    v = c->s->variables;
-    inputs_at(c->s, c->t_start, t, &v);
-    return model_state_event_indicator(&v, x);
+    ModelVariables buffer;
+    const ModelVariables *v = variables_at((const RhsContext *)context, t, &buffer);
+    return v ? model_state_event_indicator(v, x) : 1.0;
 }
 
 static int apply_state_event(const void *context, double t, double x[N_STATES]) {
-    const RhsContext *c = (const RhsContext *)context;
-    ModelVariables v;
-    if (!c->interpolated) return model_apply_state_event(&c->s->variables, x);
-    v = c->s->variables;
-    inputs_at(c->s, c->t_start, t, &v);
-    return model_apply_state_event(&v, x);
+    ModelVariables buffer;
+    const ModelVariables *v = variables_at((const RhsContext *)context, t, &buffer);
+    return v ? model_apply_state_event(v, x) : 0;
 }
 
 typedef struct {
@@ -69,12 +93,13 @@ static void observe(void *context, double t, const double x[N_STATES]) {
                   observer->context);
 }
 
-SolverStatus simulation_do_step(Simulation *s, double t_start, double t_end, ModelWarning warning,
-                                void *context) {
+SolverStatus simulation_do_step(Simulation *s, double t_start, double t_end,
+                                const InputSource *source, ModelWarning warning, void *context) {
     SolverProblem problem;
     SolverStatus status;
     Observer observer;
     RhsContext context_of_rhs;
+    GivenInputs given;
     double scale[N_STATES], t = t_start;
     int i;
 
@@ -85,13 +110,21 @@ SolverStatus simulation_do_step(Simulation *s, double t_start, double t_end, Mod
     context_of_rhs.t_start = t_start;
     context_of_rhs.interpolated = 0;
     for (i = 0; i < N_INPUTS; i++) context_of_rhs.interpolated |= s->input_derivatives[i] != 0.0;
+    context_of_rhs.given = NULL;
+    if (source) {
+        given.source = source;
+        given.t_end = t_end;
+        given.asked_time = NAN;
+        given.failed = 0;
+        context_of_rhs.given = &given;
+    }
     problem.rhs = rhs;
     problem.rhs_context = &context_of_rhs;
     problem.event_indicator = model_has_state_events(&s->variables) ? state_event_indicator : NULL;
     problem.apply_event = apply_state_event;
     problem.event_context = &context_of_rhs;
     problem.event_watch_state = MODEL_EVENT_WATCH_STATE;
-    problem.time_dependent = context_of_rhs.interpolated;
+    problem.time_dependent = context_of_rhs.interpolated || source != NULL;
     problem.observer = observe;
     problem.observer_context = &observer;
     problem.rtol = s->tolerance_defined ? s->tolerance : s->variables.rtol;
@@ -104,5 +137,7 @@ SolverStatus simulation_do_step(Simulation *s, double t_start, double t_end, Mod
         &problem, &s->solver, &s->statistics, &t, t_end, s->x);
     s->time = t;
     if (context_of_rhs.interpolated) inputs_at(s, t_start, t, &s->variables);
+    /* (the inputs of the time reached, whichever time the solver looked at last) */
+    if (source && !ask_for_inputs(&given, t)) return SOLVER_INPUTS_FAILED;
     return status;
 }

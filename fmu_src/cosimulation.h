@@ -29,6 +29,16 @@ typedef struct {
     double input_derivatives[N_INPUTS];
 } Simulation;
 
+/* Inputs the importer gives inside a step (FMI 3.0's intermediate update) instead of holding or
+ * interpolating them: before the equations are evaluated at a time t in [t_start, t_end] other
+ * than the one asked for last, at(context, t) sets the inputs in the Simulation's variables to
+ * their values at t. It returns 0 when the importer failed, which ends the step
+ * (SOLVER_INPUTS_FAILED). */
+typedef struct {
+    int (*at)(void *context, double t);
+    void *context;
+} InputSource;
+
 /* Default variables, the start state they give, time 0, nothing remembered. */
 void simulation_reset(Simulation *s);
 
@@ -37,10 +47,10 @@ void simulation_load_start(Simulation *s);
 
 /* Integrate from t_start (the importer's clock, which may differ from s->time by rounding) to
  * t_end, each input following its value at t_start plus its derivative times the time since
- * (held where the derivative is 0); the inputs are left at their values at the time reached.
- * Warnings of the model's observer go to warning(context, ...). On failure s->time and s->x
- * are those of the last accepted step. */
-SolverStatus simulation_do_step(Simulation *s, double t_start, double t_end, ModelWarning warning,
-                                void *context);
+ * (held where the derivative is 0), or given by source when it is not NULL; the inputs are left
+ * at their values at the time reached. Warnings of the model's observer go to
+ * warning(context, ...). On failure s->time and s->x are those of the last accepted step. */
+SolverStatus simulation_do_step(Simulation *s, double t_start, double t_end,
+                                const InputSource *source, ModelWarning warning, void *context);
 
 #endif

@@ -468,7 +468,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                     "FMU's time %.17g", currentCommunicationPoint, sim->time);
 
     t_end = currentCommunicationPoint + communicationStepSize;
-    status = simulation_do_step(&inst->s.sim, currentCommunicationPoint, t_end, model_warning,
+    status = simulation_do_step(&inst->s.sim, currentCommunicationPoint, t_end, NULL, model_warning,
                                 inst);
     if (status != SOLVER_OK) {
         inst->s.mode = MODE_STEP_FAILED;

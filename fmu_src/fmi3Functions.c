@@ -39,8 +39,9 @@
 /* ---- instance ------------------------------------------------------------------------------ */
 
 /* The states of FMI 3.0's state machine this FMU can be in (bits, so that a call's allowed
-   states are a mask). doStep is synchronous and co-simulation has no event mode here, so there
-   is no intermediate update, reconfiguration or clock activation mode. */
+   states are a mask). Co-simulation has no event mode here and the FMU has neither structural
+   parameters nor clocks, so there is no reconfiguration or clock activation mode. Intermediate
+   Update Mode lasts while the importer's intermediateUpdate callback runs inside fmi3DoStep. */
 typedef enum {
     MODE_INSTANTIATED = 1 << 0,
     MODE_INITIALIZATION = 1 << 1,
@@ -48,18 +49,21 @@ typedef enum {
     MODE_CONTINUOUS_TIME = 1 << 3,
     MODE_STEP = 1 << 4,
     MODE_TERMINATED = 1 << 5,
-    MODE_ERROR = 1 << 6
+    MODE_ERROR = 1 << 6,
+    MODE_INTERMEDIATE_UPDATE = 1 << 7
 } Mode;
 
+/* (every state but Intermediate Update Mode, in which only a few calls are allowed) */
 #define ALL_MODES (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME \
                    | MODE_STEP | MODE_TERMINATED | MODE_ERROR)
 #define ME_MODES (ALL_MODES & ~MODE_STEP)
 #define CS_MODES (ALL_MODES & ~(MODE_EVENT | MODE_CONTINUOUS_TIME))
 #define MASK_GET (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP \
                   | MODE_TERMINATED | MODE_ERROR)
-/* (the inputs are continuous: model exchange sets them in both its modes) */
+/* (the inputs are continuous: model exchange sets them in both its modes; in Intermediate Update
+   Mode only the intermediate inputs the importer asked for at instantiation) */
 #define MASK_SET (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME \
-                  | MODE_STEP)
+                  | MODE_STEP | MODE_INTERMEDIATE_UPDATE)
 #define MASK_SET_PARAMETER (MODE_INSTANTIATED | MODE_INITIALIZATION)
 #define MASK_ME_GET (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED \
                      | MODE_ERROR)
@@ -74,6 +78,7 @@ static const char *mode_name(int mode) {
     case MODE_STEP: return "Step Mode";
     case MODE_TERMINATED: return "Terminated";
     case MODE_ERROR: return "Error";
+    case MODE_INTERMEDIATE_UPDATE: return "Intermediate Update Mode";
     }
     return "?";
 }
@@ -87,6 +92,9 @@ static const char *const category_names[N_CATEGORIES] = { LOG_CATEGORIES(CATEGOR
 typedef struct {
     int mode;
     Simulation sim;
+    /* d/dt of each input at sim.time as the intermediate updates of the last step drew it
+       (INPUT_<name>; 0 without them): the outputs that are time derivatives include it */
+    double input_slopes[N_INPUTS];
 } SimulationState;
 
 /* An FMU state handed out by fmi3GetFMUState or fmi3DeserializeFMUState. The instance keeps a
@@ -106,10 +114,16 @@ typedef struct {
     int logging_on;
     int category_on[N_CATEGORIES];
     int warned;            /* a warning was logged during the current call */
+    /* co-simulation with intermediate update: the importer's callback, and which inputs it
+       sets there (its requiredIntermediateVariables) */
+    fmi3IntermediateUpdateCallback intermediate_update;
+    int intermediate_input[N_INPUTS];
+    int n_intermediate_inputs;
     SimulationState s;
 } Instance;
 
 static void set_defaults(SimulationState *s) {
+    memset(s, 0, sizeof *s);
     s->mode = MODE_INSTANTIATED;
     simulation_reset(&s->sim);
 }
@@ -265,25 +279,50 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                        logMessage, 1);
 }
 
-/* hasEventMode = false and no intermediate update: an importer that asks for event mode or
-   intermediate variables gets no instance. */
+/* Why requiredIntermediateVariables cannot be served, or NULL if they can: the intermediate
+   variables are the inputs (intermediateUpdate = "true"), which the importer sets through the
+   callback; no output is read in Intermediate Update Mode. */
+static const char *intermediate_variables_problem(const fmi3ValueReference vrs[], size_t n,
+                                                  fmi3IntermediateUpdateCallback callback) {
+    size_t i;
+    if (n == 0) return NULL;
+    if (!callback) return "requiredIntermediateVariables are given without an intermediateUpdate "
+                          "callback";
+    if (!vrs) return "requiredIntermediateVariables is NULL";
+    for (i = 0; i < n; i++)
+        if (input_index(vrs[i]) < 0)
+            return "requiredIntermediateVariables may name only the inputs (the variables with "
+                   "intermediateUpdate = true)";
+    return NULL;
+}
+
+/* hasEventMode = false: an importer that asks for event mode gets no instance, nor one that asks
+   for intermediate variables this FMU does not have. */
 fmi3Instance fmi3InstantiateCoSimulation(
     fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
     fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
     fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
     size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
     fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
-    (void)resourcePath, (void)visible, (void)earlyReturnAllowed,
-        (void)requiredIntermediateVariables, (void)intermediateUpdate;
-    if (eventModeUsed || nRequiredIntermediateVariables > 0) {
+    const char *problem = intermediate_variables_problem(
+        requiredIntermediateVariables, nRequiredIntermediateVariables, intermediateUpdate);
+    Instance *inst;
+    size_t i;
+    (void)resourcePath, (void)visible, (void)earlyReturnAllowed;
+    if (eventModeUsed) problem = "event mode is not supported (hasEventMode = false)";
+    if (problem) {
         if (logMessage)
-            logMessage(instanceEnvironment, fmi3Error, "logStatusError",
-                       "fmi3InstantiateCoSimulation: event mode and intermediate variables are "
-                       "not supported (hasEventMode = false)");
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError", problem);
         return NULL;
     }
-    return instantiate(instanceName, instantiationToken, loggingOn, instanceEnvironment,
-                       logMessage, 0);
+    inst = (Instance *)instantiate(instanceName, instantiationToken, loggingOn,
+                                   instanceEnvironment, logMessage, 0);
+    if (!inst || nRequiredIntermediateVariables == 0) return inst;
+    inst->intermediate_update = intermediateUpdate;
+    for (i = 0; i < nRequiredIntermediateVariables; i++)
+        inst->intermediate_input[input_index(requiredIntermediateVariables[i])] = 1;
+    for (i = 0; i < N_INPUTS; i++) inst->n_intermediate_inputs += inst->intermediate_input[i];
+    return inst;
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(
@@ -383,7 +422,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     REQUIRE_ARRAYS(valueReferences, nValueReferences, values, nValues, "fmi3GetFloat64");
     sim = &inst->s.sim;
     if (inst->s.mode == MODE_INITIALIZATION) simulation_load_start(sim);
-    model_outputs(&sim->variables, sim->x, sim->input_derivatives, outputs);
+    model_outputs(&sim->variables, sim->x, inst->s.input_slopes, outputs);
     for (i = 0; i < nValueReferences; i++) {
         const fmi3ValueReference vr = valueReferences[i];
         if (vr == TIME_VALUE_REFERENCE) {
@@ -436,6 +475,10 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
             return fail(inst, "fmi3SetFloat64: %s is an output and cannot be set", name);
         if (kind == KIND_DERIVATIVE)
             return fail(inst, "fmi3SetFloat64: %s is a state derivative and cannot be set", name);
+        if (inst->s.mode == MODE_INTERMEDIATE_UPDATE
+            && !(kind == KIND_INPUT && inst->intermediate_input[input_index(vr)]))
+            return fail(inst, "fmi3SetFloat64: %s is not among the requiredIntermediateVariables, "
+                        "which alone can be set in Intermediate Update Mode", name);
         if (kind == KIND_PARAMETER && !(inst->s.mode & MASK_SET_PARAMETER))
             return fail(inst, "fmi3SetFloat64: parameter %s has variability fixed and can only be "
                         "set before fmi3ExitInitializationMode", name);
@@ -804,8 +847,51 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
 
 /* ---- co-simulation ------------------------------------------------------------------------- */
 
+/* The importer's inputs inside a step (cosimulation.h's InputSource): its intermediateUpdate
+   callback, which may set the required intermediate inputs; the last two distinct times asked
+   for and the inputs there give the inputs' slopes at the end of the step. */
+typedef struct {
+    Instance *inst;
+    double times[2];              /* [1] the latest */
+    double inputs[2][N_INPUTS];
+    int known;                    /* how many of the two are known */
+} IntermediateInputs;
+
+static int intermediate_inputs_at(void *context, double t) {
+    IntermediateInputs *given = (IntermediateInputs *)context;
+    Instance *inst = given->inst;
+    fmi3Boolean early_return_requested = fmi3False;
+    fmi3Float64 early_return_time = t;
+    inst->s.mode = MODE_INTERMEDIATE_UPDATE;
+    /* the values may be set (set requested), no variable read (no output is an intermediate
+       variable), the step tentative (a later one may start earlier), no early return */
+    inst->intermediate_update(inst->environment, t, fmi3True, fmi3False, fmi3False, fmi3False,
+                              &early_return_requested, &early_return_time);
+    if (inst->s.mode != MODE_INTERMEDIATE_UPDATE) return 0; /* a call in it failed: Error */
+    inst->s.mode = MODE_STEP;
+    given->times[0] = given->times[1];
+    memcpy(given->inputs[0], given->inputs[1], sizeof given->inputs[0]);
+    given->times[1] = t;
+#define RECORD_INPUT(name, vr, start) \
+    given->inputs[1][INPUT_##name] = *settable_value(&inst->s.sim.variables, vr);
+    MODEL_INPUTS(RECORD_INPUT)
+    if (given->known < 2) given->known += 1;
+    return 1;
+}
+
+/* The slopes of the inputs between the last two times the importer was asked for (exact for a
+   first-order hold), 0 with fewer than two. */
+static void store_input_slopes(const IntermediateInputs *given, double slopes[N_INPUTS]) {
+    int i;
+    for (i = 0; i < N_INPUTS; i++)
+        slopes[i] = given->known < 2 ? 0.0
+                    : (given->inputs[1][i] - given->inputs[0][i])
+                          / (given->times[1] - given->times[0]);
+}
+
 /* fmi3Discard when the embedded solver fails: the state stays at *lastSuccessfulTime, from which
-   the importer may step again (or terminate). */
+   the importer may step again (or terminate). fmi3Error when a call of the importer's inside its
+   intermediateUpdate callback failed. */
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
                       fmi3Float64 communicationStepSize,
                       fmi3Boolean noSetFMUStatePriorToCurrentPoint,
@@ -814,6 +900,8 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     SolverStatus status;
     Simulation *sim;
     double t_end;
+    IntermediateInputs given;
+    InputSource source;
     BEGIN(MODE_STEP, "fmi3DoStep");
     REQUIRE_POINTER(eventHandlingNeeded, "fmi3DoStep");
     REQUIRE_POINTER(terminateSimulation, "fmi3DoStep");
@@ -832,7 +920,17 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         return fail(inst, "fmi3DoStep: currentCommunicationPoint = %.17g does not match the "
                     "FMU's time %.17g", currentCommunicationPoint, sim->time);
     t_end = currentCommunicationPoint + communicationStepSize;
-    status = simulation_do_step(sim, currentCommunicationPoint, t_end, model_warning, inst);
+    memset(&given, 0, sizeof given);
+    given.inst = inst;
+    source.at = intermediate_inputs_at;
+    source.context = &given;
+    status = simulation_do_step(sim, currentCommunicationPoint, t_end,
+                                inst->n_intermediate_inputs ? &source : NULL, model_warning, inst);
+    if (inst->s.mode == MODE_ERROR)
+        return fail(inst, "fmi3DoStep from t = %.17g s: a call inside the intermediateUpdate "
+                    "callback failed at t = %.17g s (see the error before)",
+                    currentCommunicationPoint, given.times[1]);
+    store_input_slopes(&given, inst->s.input_slopes);
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;

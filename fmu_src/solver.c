@@ -259,6 +259,7 @@ const char *solver_status_text(SolverStatus status) {
     case SOLVER_NON_FINITE: return "non-finite state or derivative";
     case SOLVER_TOO_MANY_STEPS: return "too many steps";
     case SOLVER_EVENTS_UNSUPPORTED: return "the method does not locate state events";
+    case SOLVER_INPUTS_FAILED: return "the importer failed to set the inputs inside the step";
     }
     return "unknown solver status";
 }

@@ -47,7 +47,8 @@ typedef enum {
     SOLVER_STEP_SIZE_UNDERFLOW,
     SOLVER_NON_FINITE,
     SOLVER_TOO_MANY_STEPS,
-    SOLVER_EVENTS_UNSUPPORTED  /* the method cannot locate the problem's state events */
+    SOLVER_EVENTS_UNSUPPORTED, /* the method cannot locate the problem's state events */
+    SOLVER_INPUTS_FAILED       /* the importer failed to give the inputs inside the step */
 } SolverStatus;
 
 /* The codes of the parameter solver, which every hosted model's table has (like rtol, atol):

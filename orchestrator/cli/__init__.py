@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "hydrocyl.cli.friction_study",
     "hydrocyl.cli.realism_study",
     "hydrocyl.cli.stiff_study",
+    "hydrocyl.cli.input_hold_study",
     "hydrocyl.cli.bench",
 )
 

@@ -6,6 +6,7 @@ validation run is short, and a per-call cost does not matter there.
 from __future__ import annotations
 
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -26,12 +27,19 @@ def fmi_version(fmu_path: Path) -> str:
 
 
 def run_cosimulation_fmi3(fmu_path: Path, parameters: dict[str, float], step_size: float,
-                          U: np.ndarray, F_d: np.ndarray,
-                          tolerance: float | None = None) -> dict[str, np.ndarray]:
+                          U: np.ndarray, F_d: np.ndarray, tolerance: float | None = None,
+                          inputs_between: Callable[[float, float], tuple[float, float]]
+                          | None = None
+                          ) -> dict[str, np.ndarray]:
     """Every output at t_1 .. t_N (N = len(U), t_k = k step_size, SI units) of the FMI 3.0
-    co-simulation FMU at ``fmu_path`` with U[k], F_d[k] held over [t_k, t_k+1); ``parameters``
-    are set in initialization mode, ``tolerance`` goes to fmi3EnterInitializationMode. Raises
-    PlantError when a call fails or a step is discarded."""
+    co-simulation FMU at ``fmu_path`` with U[k], F_d[k] set at t_k; ``parameters`` are set in
+    initialization mode, ``tolerance`` goes to fmi3EnterInitializationMode.
+
+    Without ``inputs_between`` the inputs are held over [t_k, t_k+1). With it they are
+    ``inputs_between(t, t_k)`` = (U, F_d) at the times t in [t_k, t_k+1] the FMU asks for them
+    through its intermediate update (FMI 3.0's replacement of 2.0's input derivatives), and the
+    jerk output then includes the slope of F_d. Raises PlantError when a call fails or a step is
+    discarded."""
     description = read_model_description(str(fmu_path))
     if description.coSimulation is None:
         raise UserError(f"{fmu_path} is not a co-simulation FMU")
@@ -53,8 +61,25 @@ def run_cosimulation_fmi3(fmu_path: Path, parameters: dict[str, float], step_siz
     inputs = [by_name[name] for name in INPUTS]
     rows = np.empty((len(U), len(OUTPUTS)))
     instantiated = False
+    callback_errors: list[BaseException] = []
+    step_start = 0.0
+
+    def intermediate_update(environment, time, set_requested, get_allowed, step_finished,
+                            can_return_early, early_return_requested, early_return_time):
+        # (an exception cannot cross the C callback: it is kept and raised after doStep)
+        try:
+            if set_requested:
+                fmu.setFloat64(inputs, [float(v) for v in inputs_between(time, step_start)])
+        except BaseException as error:
+            callback_errors.append(error)
+
     try:
-        fmu.instantiate(loggingOn=True, logMessage=log)
+        if inputs_between is None:
+            fmu.instantiate(loggingOn=True, logMessage=log)
+        else:
+            fmu.instantiate(loggingOn=True, logMessage=log,
+                            intermediateUpdate=intermediate_update,
+                            requiredIntermediateVariables=inputs)
         instantiated = True
         fmu.enterInitializationMode(tolerance=tolerance, startTime=0.0)
         if parameters:
@@ -63,7 +88,12 @@ def run_cosimulation_fmi3(fmu_path: Path, parameters: dict[str, float], step_siz
         fmu.exitInitializationMode()
         for k, (valve, force) in enumerate(zip(U.tolist(), F_d.tolist())):
             fmu.setFloat64(inputs, [valve, force])
-            fmu.doStep(k * step_size, step_size)
+            step_start = k * step_size
+            try:
+                fmu.doStep(step_start, step_size)
+            finally:
+                if callback_errors:
+                    raise callback_errors[0]
             rows[k] = fmu.getFloat64(outputs)
         fmu.terminate()
     except FMICallException as error:

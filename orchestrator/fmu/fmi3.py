@@ -77,9 +77,13 @@ def event_indicator_value_references() -> dict[str, int]:
 def _float64(variable: Variable, value_reference: int, defaults: dict[str, float]) -> ET.Element:
     """The variable's Float64 element: the attributes of its FMI 2.0 ScalarVariable and of the
     Real inside it in one element (the 2.0 generator is the one place that decides them); the
-    derivative attribute names the state by value reference (2.0: by index, the same number)."""
+    derivative attribute names the state by value reference (2.0: by index, the same number).
+    The inputs are intermediate variables: co-simulation asks the importer for them inside a step
+    (FMI 3.0's replacement of 2.0's input derivatives)."""
     scalar = _scalar_variable(variable, value_reference, defaults)
     element = ET.Element("Float64", dict(scalar.attrib) | dict(scalar.find("Real").attrib))
+    if variable.causality == "input":
+        element.set("intermediateUpdate", "true")
     if variable.derivative_of:
         element.set("derivative", str(value_references()[variable.derivative_of]))
     return element
@@ -136,7 +140,7 @@ def generate_model_description(guid: str, derived: ModelStructure) -> str:
         "canHandleVariableCommunicationStepSize": "true",
         "maxOutputDerivativeOrder": "0",
         "hasEventMode": "false",
-        "providesIntermediateUpdate": "false",
+        "providesIntermediateUpdate": "true",
         "canReturnEarlyAfterIntermediateUpdate": "false",
     })
     defaults = build.append_common_elements(root, {v.unit for v in variables} | {TIME_UNIT})

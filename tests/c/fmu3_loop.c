@@ -98,6 +98,58 @@ static void cosimulation(void) {
     fmi3FreeInstance(c);
 }
 
+/* Intermediate update: the callback ramps F_d; on its third call it sets a variable it did not
+   require, which must end the step with fmi3Error. */
+typedef struct {
+    fmi3Instance instance;
+    double start;        /* of the current step */
+    int calls, misbehave;
+} Ramp;
+
+static void ramp_f_d(fmi3InstanceEnvironment env, fmi3Float64 time, fmi3Boolean set_requested,
+                     fmi3Boolean get_allowed, fmi3Boolean step_finished,
+                     fmi3Boolean can_return_early, fmi3Boolean *early_return_requested,
+                     fmi3Float64 *early_return_time) {
+    Ramp *ramp = (Ramp *)env;
+    const fmi3ValueReference f_d = VR_F_d, u = VR_U;
+    const double force = 100.0 + 2e4 * (time - ramp->start);
+    (void)set_requested, (void)get_allowed, (void)step_finished, (void)can_return_early,
+        (void)early_return_requested, (void)early_return_time;
+    if (++ramp->calls == 3 && ramp->misbehave) {
+        EXPECT(fmi3SetFloat64(ramp->instance, &u, 1, &force, 1), fmi3Error);
+        return;
+    }
+    EXPECT(fmi3SetFloat64(ramp->instance, &f_d, 1, &force, 1), fmi3OK);
+}
+
+static void intermediate_update(int misbehave) {
+    const fmi3ValueReference required = VR_F_d;
+    double t = 0.0, last;
+    fmi3Boolean event, terminate, early;
+    int k;
+    Ramp ramp = { NULL, 0.0, 0, 0 };
+    ramp.misbehave = misbehave;
+    ramp.instance = fmi3InstantiateCoSimulation("iu", MODEL_GUID, NULL, fmi3False, fmi3True,
+                                                fmi3False, fmi3False, &required, 1, &ramp,
+                                                log_message, ramp_f_d);
+    if (!ramp.instance) {
+        fprintf(stderr, "fmi3InstantiateCoSimulation with intermediate update returned NULL\n");
+        failures++;
+        return;
+    }
+    EXPECT(fmi3EnterInitializationMode(ramp.instance, fmi3False, 0.0, 0.0, fmi3False, 0.0),
+           fmi3OK);
+    EXPECT(fmi3ExitInitializationMode(ramp.instance), fmi3OK);
+    for (k = 0; k < 5; k++, t += 1e-3) {
+        ramp.start = t;
+        EXPECT(fmi3DoStep(ramp.instance, t, 1e-3, fmi3True, &event, &terminate, &early, &last),
+               misbehave ? fmi3Error : fmi3OK);
+        if (misbehave) break;
+    }
+    EXPECT(fmi3Terminate(ramp.instance), misbehave ? fmi3Error : fmi3OK);
+    fmi3FreeInstance(ramp.instance);
+}
+
 static void model_exchange(void) {
     fmi3Boolean update, terminate, nominals, values, time_defined, enter;
     double next_time, x[N_STATES], dx[N_STATES], z[N_EVENT_INDICATORS];
@@ -143,6 +195,8 @@ int main(int argc, char **argv) {
     FUNCTIONS(LOAD)
     for (i = 0; i < loops; i++) {
         cosimulation();
+        intermediate_update(0);
+        intermediate_update(1);
         model_exchange();
     }
     dlclose(library);
