@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from hydrocyl.control.controller import DISTURBANCE_HOLDS, JERK_SOURCES, MODES
+from hydrocyl.control.pid_tuning import GAIN_UNITS
 from hydrocyl.cosim.master import SIGNALS
 from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.paths import DEFAULT_FMU
@@ -53,6 +54,10 @@ def main(args) -> int:
           f"{result.steps} of {info['steps_planned']} steps; position error rms "
           f"{m['position_error_rms_m'] * 1e3:.4g} mm, max {m['position_error_max_m'] * 1e3:.4g} mm, "
           f"final {m['final_position_error_m'] * 1e3:.4g} mm")
+    if result.tuning:
+        print("gains tuned for this plant (Ziegler-Nichols): " + ", ".join(
+            f"{name} = {value:.5g} {GAIN_UNITS[name]}"
+            for name, value in result.tuning.items()))
     print(f"wrote {run.series_path} and {run.json_path}")
     for line in result.plant_messages[-5:]:
         print(f"plant: {line}", file=sys.stderr)

@@ -1,8 +1,8 @@
 """The controllers an engineer would use instead of the adaptive one (docs/baselines.md).
 
 Each has the adaptive Controller's interface (``step`` with the same arguments, ``signals`` in the
-order of Controller.SIGNALS, ``lockup``, ``reset``), so the master loop, the metrics and
-the studies run them unchanged. ``build_controller`` makes the controller of a mode.
+order of Controller.SIGNALS, ``lockup``, ``tuning``, ``reset``), so the master loop, the metrics
+and the studies run them unchanged. ``build_controller`` makes the controller of a mode.
 
 - "pid": U = K_p (e + integral(e)/T_i + T_d e'), e = y_nom - y (m), e' = v_nom - v from the
   measured velocity (no differentiation of the position), gains by Ziegler-Nichols on the plant
@@ -73,6 +73,8 @@ class ValvePid:
     SIGNALS, SIGNAL_UNITS = Controller.SIGNALS, Controller.SIGNAL_UNITS
     # no jerk is desired or deformed: nothing can lock up
     lockup = property(lambda self: {"episodes": 0, "longest_periods": 0})
+    tuning = property(lambda self: self.gains._asdict(),
+                      doc="the Ziegler-Nichols gains for the run's plant (ValvePidGains, SI)")
 
     def __init__(self, settings: ControllerSettings, plant_parameters: Mapping[str, float]) -> None:
         self.settings = settings
@@ -119,6 +121,7 @@ class FlatnessController:
 
     lockup = property(lambda self: self._lockup.counts,
                       doc="opposing desired and observed jerks, as Controller's (LockupDetector)")
+    tuning = property(lambda self: {}, doc="nothing tuned: the gains are eq. 15's, as Controller's")
 
     def reset(self) -> None:
         self.z = 0.0  # observed bristle deflection (m): the plant starts at rest with z = 0

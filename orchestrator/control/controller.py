@@ -216,6 +216,9 @@ class Controller:
     U = property(lambda self: self.signals[5], doc="the valve signal of the last step (1)")
     lockup = property(lambda self: self._lockup.counts,
                       doc="lock-up counts since the last reset (LockupDetector.counts)")
+    # (nothing tuned for the plant: the gains follow from the scenario's poles, eq. 15)
+    tuning = property(lambda self: {},
+                      doc="gains computed for the run's plant (none: see ValvePid.tuning)")
 
     def reset(self) -> None:
         """Back to the state before the first step (plant at rest, empty histories)."""

@@ -50,6 +50,9 @@ class ValvePidGains(NamedTuple):
     T_u: float
 
 
+GAIN_UNITS = {"K_p": "1/m", "T_i": "s", "T_d": "s", "K_u": "1/m", "T_u": "s"}
+
+
 def linearised_plant(parameters: Mapping[str, float], y_op: float, p_A_op: float,
                      p_B_op: float) -> tuple[np.ndarray, np.ndarray]:
     """(A, B) of the linear model in the module docstring, states (y, v, p_A, p_B), input U."""

@@ -39,7 +39,8 @@ class RunResult:
     same length (shorter than planned when the run failed or was interrupted), or nothing for a
     run streamed to recorders. ``status`` is
     "completed", "failed" or "interrupted"; ``message`` says why when not completed.
-    ``lockup`` holds the controller's lock-up counts (LockupDetector.counts, docs/lockup.md).
+    ``lockup`` holds the controller's lock-up counts (LockupDetector.counts, docs/lockup.md),
+    ``tuning`` the gains it computed for the run's plant (the "pid" baseline's; else empty).
     """
 
     scenario: str
@@ -51,6 +52,7 @@ class RunResult:
     message: str = ""
     plant_messages: list[str] = field(default_factory=list)
     lockup: dict[str, int] = field(default_factory=lambda: {"episodes": 0, "longest_periods": 0})
+    tuning: dict[str, float] = field(default_factory=dict)
     recorded_steps: int | None = None
 
     @property
@@ -224,7 +226,8 @@ class ClosedLoop:
         return RunResult(scenario=scenario.name, mode=settings.mode, noisy=self.noisy,
                          columns=dict(self.columns), data=memory.data() if memory else {},
                          status=status, message=message, plant_messages=plant_messages,
-                         recorded_steps=recorded, lockup=controller.lockup)
+                         recorded_steps=recorded, lockup=controller.lockup,
+                         tuning=controller.tuning)
 
 
 BLOCK_STEPS = 4096

@@ -65,9 +65,11 @@ def steps_planned(scenario: Scenario) -> int:
 
 def summary(scenario: Scenario, result: RunResult, metrics: dict | None = None) -> dict:
     """The metrics JSON of a run: what ran, how it ended, and its metrics (computed from the
-    run's arrays unless given)."""
+    run's arrays unless given); ``controller_tuning`` only for a controller that tuned itself to
+    the plant (the "pid" baseline's gains)."""
     U_max = scenario.plant_parameters()["U_max"]
     planned = steps_planned(scenario)
+    tuned = {"controller_tuning": result.tuning} if result.tuning else {}
     return {
         "scenario": scenario.name,
         "source": _shown_path(scenario.source),
@@ -78,6 +80,7 @@ def summary(scenario: Scenario, result: RunResult, metrics: dict | None = None) 
         "steps_done": result.steps,
         "steps_planned": planned,
         "controller": dataclasses.asdict(scenario.with_mode(result.mode).controller),
+        **tuned,
         "metrics": compute_metrics(result, U_max, planned) if metrics is None else metrics,
         "plant_messages": result.plant_messages,
     }

@@ -1,10 +1,12 @@
 """The baselines: the Ziegler-Nichols tuning, and that each baseline tracks on the plant FMU."""
 import cmath
+import json
 import math
 
 import numpy as np
 import pytest
 
+from hydrocyl.cli import main as cli_main
 from hydrocyl.control import baselines
 from hydrocyl.control.pid_tuning import (frequency_response, linearised_plant, ultimate_point,
                                          ziegler_nichols_gains)
@@ -42,6 +44,19 @@ def test_the_valve_pid_tracks_within_what_a_pid_gives():
     assert 3.0 < rms_error_mm(result) < 10.0
     assert abs(result.data["y"][-1] - result.data["y_nom"][-1]) < 1e-3
     assert np.max(np.abs(result.data["U"])) < 1.0
+
+
+@needs_fmu
+def test_the_run_reports_the_gains_the_pid_tuned_and_only_the_pid(tmp_path, capsys):
+    scenario = load_scenario("fig3")
+    expected = ziegler_nichols_gains(scenario.plant_parameters(), scenario.controller.delta)
+    assert cli_main(["run", "fig3", "--mode", "pid", "--out", str(tmp_path)]) == 0
+    assert f"K_p = {expected.K_p:.5g} 1/m, T_i = {expected.T_i:.5g} s" in capsys.readouterr().out
+    reported = json.loads((tmp_path / "fig3_pid.json").read_text())["controller_tuning"]
+    assert reported == expected._asdict()
+    assert cli_main(["run", "fig3", "--mode", "varying", "--out", str(tmp_path)]) == 0
+    assert "gains tuned" not in capsys.readouterr().out
+    assert "controller_tuning" not in json.loads((tmp_path / "fig3_varying.json").read_text())
 
 
 @needs_fmu
