@@ -5,7 +5,9 @@
 # prefix in a temporary directory, no display needed) through the same input signal;
 # ci/compare_driver_outputs.py then demands every printed number of the two runs to agree within
 # 4 ulps. The 2.0 and the 3.0 FMU share their co-simulation code, so their native runs must also
-# be bit-identical (0 ulps). Usage: ci/wine.sh [FMU2] [FMU3] [STEPS]
+# be bit-identical (0 ulps). The 3.0 FMU runs a second time with its intermediate update (the
+# inputs' wave evaluated inside each step by the driver's callback). Usage:
+# ci/wine.sh [FMU2] [FMU3] [STEPS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -43,10 +45,12 @@ fmi_headers=$(.venv/bin/python -c \
     'import fmpy, pathlib; print(pathlib.Path(fmpy.__file__).parent / "c-code")')
 flags=(-std=c99 -O2 -Wall -Wextra -Wpedantic -Werror -I "$fmi_headers")
 
-# check_fmu FMU NAME: runs FMU's Linux binary natively and its Windows binary under wine with
-# the driver of its FMI version; leaves the outputs in $work/NAME-linux.txt and -windows.txt.
+# check_fmu FMU NAME [DRIVER_FLAG]: runs FMU's Linux binary natively and its Windows binary under
+# wine with the driver of its FMI version (and DRIVER_FLAG); leaves the outputs in
+# $work/NAME-linux.txt and -windows.txt.
 check_fmu() {
-    local fmu=$1 name=$2 info version identifier guid outputs inputs driver linux windows
+    local fmu=$1 name=$2 flag=${3:-} info version identifier guid outputs inputs driver linux
+    local windows
     .venv/bin/python -m zipfile -e "$fmu" "$work/$name"
     # FMI version, identifier, GUID or instantiation token, output value references and the
     # driver's input arguments, from the FMU (the output names into $work/NAME-outputs.txt)
@@ -80,15 +84,15 @@ PY
     x86_64-w64-mingw32-gcc "${flags[@]}" -D__USE_MINGW_ANSI_STDIO=1 "$driver" \
         -o "$work/$name-driver.exe" -static
 
-    # shellcheck disable=SC2086  # $inputs is a list of arguments
-    "$work/$name-driver" "$so" "$guid" "$step_size" "$steps" "$outputs" $inputs \
+    # shellcheck disable=SC2086  # $flag: none or one argument; $inputs: a list of arguments
+    "$work/$name-driver" $flag "$so" "$guid" "$step_size" "$steps" "$outputs" $inputs \
         > "$work/$name-linux.txt"
-    echo "== FMI $version: $(basename "$driver") for win64 under $(wine --version):" \
+    echo "== FMI $version: $(basename "$driver")${flag:+ $flag} for win64 under $(wine --version):" \
          "$steps steps of $fmu's $windows DLL"
     local start_ms elapsed_ms
     start_ms=$(( $(date +%s%N) / 1000000 ))
     # shellcheck disable=SC2086
-    timeout "$wine_time_limit" wine "$work/$name-driver.exe" "Z:${dll//\//\\}" "$guid" \
+    timeout "$wine_time_limit" wine "$work/$name-driver.exe" $flag "Z:${dll//\//\\}" "$guid" \
         "$step_size" "$steps" "$outputs" $inputs > "$work/$name-windows.txt"
     elapsed_ms=$(( $(date +%s%N) / 1000000 - start_ms ))
     printf '   wine took %d.%d s (prefix creation included if first; limit %d s)\n' \
@@ -99,6 +103,11 @@ PY
 
 check_fmu "$fmu2" fmi2
 check_fmu "$fmu3" fmi3
+check_fmu "$fmu3" fmi3-intermediate --intermediate
+if cmp -s "$work/fmi3-linux.txt" "$work/fmi3-intermediate-linux.txt"; then
+    echo "ci/wine.sh: the intermediate update changed nothing: the callback was not used" >&2
+    exit 1
+fi
 echo "== FMI 3.0 against FMI 2.0, both native: the same co-simulation code, bit for bit"
 diff "$work/fmi2-outputs.txt" "$work/fmi3-outputs.txt" \
     || { echo "ci/wine.sh: the two FMUs' outputs differ in names or order" >&2; exit 1; }
