@@ -198,6 +198,14 @@ static Instance *begin(fmi3Instance instance, int allowed_modes, const char *fun
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
+/* The index of a log category by name, -1 if there is none of that name. */
+static int category_index(fmi3String name) {
+    int j;
+    for (j = 0; name && j < N_CATEGORIES; j++)
+        if (strcmp(name, category_names[j]) == 0) return j;
+    return -1;
+}
+
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
     fmi3Status status = fmi3OK;
@@ -210,18 +218,14 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
     inst->logging_on = loggingOn && inst->log_message != NULL;
     /* no categories: all of them */
     for (j = 0; j < N_CATEGORIES; j++) inst->category_on[j] = nCategories == 0;
-    for (i = 0; i < nCategories; i++) {
-        int found = 0;
-        for (j = 0; j < N_CATEGORIES; j++) {
-            if (categories[i] && strcmp(categories[i], category_names[j]) == 0) {
-                inst->category_on[j] = 1;
-                found = 1;
-            }
-        }
-        if (!found)
+    for (i = 0; i < nCategories; i++)
+        if ((j = category_index(categories[i])) >= 0) inst->category_on[j] = 1;
+    /* unknown ones are reported once the new settings apply, so that a warning category named in
+       the same call gets the warning */
+    for (i = 0; i < nCategories; i++)
+        if (category_index(categories[i]) < 0)
             status = warn(inst, "fmi3SetDebugLogging: unknown log category %s",
                           categories[i] ? categories[i] : "NULL");
-    }
     return status;
 }
 
@@ -788,15 +792,16 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
     return fmi3OK;
 }
 
+/* The numbers may be asked for in any state (FMI 3.0's tables, as the Reference FMUs read them). */
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
-    BEGIN_ME(MASK_ME_GET, "fmi3GetNumberOfEventIndicators");
+    BEGIN_ME(ALL_MODES, "fmi3GetNumberOfEventIndicators");
     REQUIRE_POINTER(nEventIndicators, "fmi3GetNumberOfEventIndicators");
     *nEventIndicators = N_EVENT_INDICATORS;
     return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
-    BEGIN_ME(MASK_ME_GET, "fmi3GetNumberOfContinuousStates");
+    BEGIN_ME(ALL_MODES, "fmi3GetNumberOfContinuousStates");
     REQUIRE_POINTER(nContinuousStates, "fmi3GetNumberOfContinuousStates");
     *nContinuousStates = N_STATES;
     return fmi3OK;

@@ -342,3 +342,18 @@ def test_sequence_a_corrupted_serialized_state_is_refused():
     assert fmu.DeserializeFMUState(buffer, c_size_t(size.value - 1), byref(restored)) == ERROR
     assert not restored.value
     fmu.free()  # frees the live state too
+
+
+def test_sequence_what_the_fmi3_fuzz_found():
+    """The numbers of states and event indicators may be asked for in any state, Instantiated
+    too; an unknown log category is reported through a warning category enabled in the same
+    call."""
+    fmu = Instance(model_exchange=True)
+    n = c_size_t()
+    assert fmu.GetNumberOfContinuousStates(byref(n)) == OK and n.value == N_STATES
+    assert fmu.GetNumberOfEventIndicators(byref(n)) == OK
+    assert n.value == len(event_indicator_value_references())
+    categories = (c_char_p * 2)(b"logFoo", b"logStatusWarning")
+    assert fmu.SetDebugLogging(True, 2, categories) == WARNING
+    assert fmu.messages == [(WARNING, "fmi3SetDebugLogging: unknown log category logFoo")]
+    fmu.free()
