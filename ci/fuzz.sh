@@ -2,13 +2,17 @@
 # Property-based FMI call-sequence test of the plant FMU (tests/fmu/test_fmu_fuzz.py: co-simulation;
 # tests/fmu/test_fmu_fuzz_me.py: model exchange, seeded) against the build with AddressSanitizer and
 # UndefinedBehaviorSanitizer: a fixed budget of random call sequences, checked against the FMI 2.0
-# state machines; a sanitizer report aborts the run (and fails CI). Then the fixed FMI 3.0 call
-# sequences of tests/fmu/test_fmu3.py against the FMI 3.0 sanitizer build.
-# Writes the counts to build/fmu-fuzz-summary.json. Usage: ci/fuzz.sh [SEQUENCES]
+# state machines; a sanitizer report aborts the run (and fails CI). Then the same for FMI 3.0
+# against its sanitizer build: the random sequences of tests/fmu/test_fmu3_fuzz.py (a co-simulation
+# and a model exchange run, checked against the FMI 3.0 state machine) and the fixed sequences of
+# tests/fmu/test_fmu3.py.
+# Writes the counts to build/fmu-fuzz-summary.json (FMI 2.0) and build/fmu3-fuzz-summary.json
+# (FMI 3.0). Usage: ci/fuzz.sh [SEQUENCES [SEQUENCES3]] (defaults 2000 and 150 per FMI 3.0 run)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 sequences=${1:-2000}
+sequences3=${2:-150}
 .venv/bin/hydrocyl build-fmu --sanitize
 # Python itself is not instrumented: the sanitizer runtimes must be loaded first.
 preload=""
@@ -31,9 +35,15 @@ HYDROCYL_FUZZ_SEQUENCES="$sequences" \
 HYDROCYL_FUZZ_SUMMARY=build/fmu-fuzz-summary.json \
     .venv/bin/python -m pytest tests/fmu/test_fmu_fuzz.py tests/fmu/test_fmu_fuzz_me.py -q -s \
     -p no:cacheprovider -p no:randomly
-echo "== FMI 3.0 call sequences (tests/fmu/test_fmu3.py) against the ASan+UBSan build"
+echo "== FMI 3.0 call-sequence fuzz of the ASan+UBSan build: $sequences3 sequences per interface," \
+    "and the fixed sequences of tests/fmu/test_fmu3.py"
+# (detect_leaks=0 as above; the FMI 3.0 FMU mallocs without callbacks: ci/memcheck.sh checks
+# it for leaks)
 LD_PRELOAD="${preload# }" \
 ASAN_OPTIONS=detect_leaks=0:halt_on_error=1:abort_on_error=1 \
 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 HYDROCYL_FUZZ_FMU3=build/sanitize/fmi3/HydraulicCylinderLuGre.fmu \
-    .venv/bin/python -m pytest tests/fmu/test_fmu3.py -k test_sequence_ -q -p no:cacheprovider
+HYDROCYL_FUZZ_SEQUENCES="$sequences3" \
+HYDROCYL_FUZZ3_SUMMARY=build/fmu3-fuzz-summary.json \
+    .venv/bin/python -m pytest tests/fmu/test_fmu3_fuzz.py tests/fmu/test_fmu3.py \
+    -k "test_random_fmi3_call_sequences or test_sequence_" -q -s -p no:cacheprovider -p no:randomly

@@ -16,7 +16,6 @@ and hides NULL arguments).
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import math
 import os
 import shutil
@@ -28,28 +27,21 @@ from pathlib import Path
 
 import fmpy
 import pytest
-from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
-from hypothesis.internal.conjecture import providers
-from hypothesis.internal.constants_ast import Constants
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule
 
-from hydrocyl.models.parameters import check_parameters, plant_variables, relations
-from hydrocyl.fmu.build import LOG_CATEGORIES, value_references
+from fuzz_common import (CATEGORIES, CATEGORY_STATUS, DISCARD, ERROR, NAME_OF, OK, PARAMETERS,
+                         SETTABLE, SLOTS, STATE_OUTPUTS, STATUS_NAMES, VR, WARNING, Snapshot,
+                         Statistics, arguments, category_lists, damages, forces, parameters_valid,
+                         point_offsets, serial_sizes, settable_names, slot, start_parameters,
+                         state_refs, step_counts, step_sizes, then_actions, valve_signals,
+                         value_for)
 from hydrocyl.paths import BUILD_DIR, MODEL_NAME
 from support import SIGNATURES, Environment, Message, fmu_path, libc, load_library
 
-OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
-STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-CATEGORY_STATUS = {"logEvents": OK, "logStatusWarning": WARNING, "logStatusDiscard": DISCARD,
-                   "logStatusError": ERROR, "logStatusFatal": FATAL,
-                   "logStatusPending": PENDING}
-CATEGORIES = tuple(name for name, _ in LOG_CATEGORIES)
 CO_SIMULATION, MODEL_EXCHANGE = 1, 0
 LAST_SUCCESSFUL_TIME, TERMINATED_KIND = 2, 3   # fmi2StatusKind: fmi2LastSuccessfulTime, ...
 
-SEQUENCES = int(os.environ.get("HYDROCYL_FUZZ_SEQUENCES", "300"))
-STEPS = int(os.environ.get("HYDROCYL_FUZZ_STEPS", "40"))
 SUMMARY = Path(os.environ.get("HYDROCYL_FUZZ_SUMMARY", BUILD_DIR / "fmu-fuzz-summary.json"))
 
 # ---- states of the FMI 2.0 co-simulation state machine -------------------------------------
@@ -96,41 +88,11 @@ def standard_statuses(function: str) -> set[int]:
     return {OK, WARNING, ERROR} | ({DISCARD} if function in DISCARDING else set())
 
 
-# ---- the C API through ctypes -----------------------------------------------------------------
-
-# ---- the model ---------------------------------------------------------------------------------
-
-VARIABLES = plant_variables()
-VR = value_references()
-NAME_OF = {vr: name for name, vr in VR.items()}
-SETTABLE = {v.name: v.start for v in VARIABLES if v.causality != "output"}
-PARAMETERS = {v.name for v in VARIABLES if v.causality == "parameter"}
-STATE_OUTPUTS = ("y", "v", "p_A", "p_B", "z")   # the integrator's states: always finite
 UNKNOWN_VRS = tuple(sorted({0, max(VR.values()) + 1, 999, 2**31, 2**32 - 1} - set(VR.values())))
-
-
-@dataclass
-class Snapshot:
-    """What an FMU state holds, as the model sees it."""
-    mode: str
-    time: float
-    values: dict[str, float]
 
 
 def fresh_snapshot() -> Snapshot:
     return Snapshot(INSTANTIATED, 0.0, dict(SETTABLE))
-
-
-def parameters_valid(values: dict[str, float]) -> bool:
-    """What fmi2ExitInitializationMode demands: the checks and relations of models/plant.toml, as
-    the Python side checks them, and the relations of the start values, which only the FMU
-    checks."""
-    parameters = {name: values[name] for name in PARAMETERS}
-    try:
-        check_parameters(parameters)
-    except ValueError:
-        return False
-    return all(relation.holds(parameters) for relation in relations() if relation.start)
 
 
 @dataclass
@@ -156,31 +118,6 @@ class Blob:
     snapshot: Snapshot | None   # None: not a valid serialized state
 
 
-class Statistics:
-    """What a run of sequences did: calls counted by status, function, outcome ("function
-    status") and the model's state at the call, and a digest of every call in order (function,
-    state, result; no addresses), which is the same whenever the same sequences are run."""
-
-    def __init__(self):
-        self.sequences = 0
-        self.calls = 0
-        self.statuses: Counter[str] = Counter()
-        self.functions: Counter[str] = Counter()
-        self.outcomes: Counter[str] = Counter()
-        self.states_seen: Counter[str] = Counter()
-        self.digest = hashlib.sha256()
-
-    def record(self, function: str, mode: str | None, result: str | None) -> None:
-        """One call: mode None when no instance was given, result None when there is none."""
-        self.calls += 1
-        self.functions[function] += 1
-        if mode is not None:
-            self.states_seen[mode] += 1
-        if result is not None:
-            self.outcomes[f"{function} {result}"] += 1
-        self.digest.update(f"{function} {mode} {result};".encode())
-
-
 @pytest.fixture(scope="module")
 def library():
     fmu = Path(os.environ.get("HYDROCYL_FUZZ_FMU") or fmu_path())
@@ -193,53 +130,7 @@ def library():
         shutil.rmtree(directory, ignore_errors=True)
 
 
-# ---- strategies ------------------------------------------------------------------------------
-
-SLOTS = 2
-slot = st.sampled_from((0, 0, 0, 1))   # mostly the first instance, sometimes a second
-ODD_REALS = (math.nan, math.inf, -math.inf, 1e300, -1e300, 1e-300, 5e-324, 0.0, -1.0)
-
-
-def value_for(name: str):
-    start = SETTABLE[name]
-    scale = abs(start) if start else 1.0
-    sensible = st.floats(0.5, 2.0).map(lambda f: start * f if start else f - 1.0)
-    if name == "U":
-        sensible = st.floats(-1.5, 1.5)
-    elif name == "F_d":
-        sensible = st.floats(-3e4, 3e4)
-    return st.one_of(sensible, sensible, sensible, sensible, st.sampled_from(ODD_REALS),
-                     st.sampled_from((scale * 1e6, -scale)))
-
-
-settable_names = st.sampled_from(sorted(SETTABLE))
 any_vr = st.one_of(st.sampled_from(sorted(VR.values())), st.sampled_from(UNKNOWN_VRS))
-step_sizes = st.sampled_from((1e-3, 1e-3, 1e-3, 1e-2, 1e-2, 0.1, 1e-7, 1.0, 10.0, 0.0, -1e-3,
-                              1e-300, 5e-324, 1e300, math.nan, math.inf, -math.inf))
-point_offsets = st.sampled_from(("match", "match", "match", "rounding", "ahead", "behind", "nan",
-                                 "inf"))
-category_lists = st.lists(st.sampled_from(CATEGORIES + ("logFoo", "", "%s%s%s%n", "100%", None)),
-                          max_size=4)
-start_parameters = st.dictionaries(settable_names, st.floats(0.8, 1.25), max_size=3)
-step_counts = st.integers(1, 20)
-valve_signals = st.floats(-1.0, 1.0)
-forces = st.sampled_from((0.0, 0.0, 500.0, -2e4, 1e12, 1e300))   # N
-then_actions = st.sampled_from(("continue", "continue", "terminate"))
-serial_sizes = st.sampled_from(("exact", "exact", "exact", "short", "long", "zero"))
-damages = st.sampled_from(("none", "none", "none", "truncate", "extend", "flip", "random", "empty",
-                           "null"))
-state_refs = st.sampled_from(("null", "own", "own", "own", "freed", "foreign", "magic",
-                              "other_instance"))
-
-
-def arguments(**strategies):
-    """The strategies of a call's arguments, for a rule that runs one of several calls."""
-    def attach(method):
-        method.strategies = strategies
-        return method
-    return attach
-
-
 class FmiCalls(RuleBasedStateMachine):
     """One sequence: up to SLOTS instances of the FMU and the FMU states and serialized buffers
     made from them, driven by random calls; every call checked against the model."""
@@ -858,27 +749,6 @@ class FmiCalls(RuleBasedStateMachine):
                                                      dict(snapshot.values))
             self.latest_state = target.value
             assert target.value not in instance.freed_states, "a new FMU state at a stale address"
-
-
-# The same sequences in every run, whatever profile is loaded: the seed comes from the test's code
-# (derandomize), nothing is replayed from an earlier run (database=None).
-FUZZ_SETTINGS = settings(
-    parent=settings.get_profile("default"), max_examples=SEQUENCES, stateful_step_count=STEPS,
-    derandomize=True, database=None, deadline=None, suppress_health_check=list(HealthCheck),
-    print_blob=True)
-
-
-@pytest.fixture
-def without_local_constants(monkeypatch):
-    """Hypothesis (6.131.1 on) now and then draws, instead of a random value, a literal from the
-    source of any project module loaded in the process, so the sequences would change with the
-    modules that earlier tests imported. It has no setting for that: the fuzz gives it no such
-    literals (its own fixed list of edge values stays). The name is Hypothesis' internal one, for
-    the version the lock pins; tests/fmu/test_fmu_fuzz_determinism.py checks the effect."""
-    monkeypatch.setattr(providers, "_get_local_constants", Constants)
-    providers.CONSTANTS_CACHE.cache.clear()   # (the constants allowed per draw, with the old set)
-    yield
-    providers.CONSTANTS_CACHE.cache.clear()
 
 
 @pytest.fixture

@@ -8,11 +8,9 @@ from __future__ import annotations
 
 import ctypes
 import os
-import shutil
-import tempfile
 import zipfile
-from ctypes import (CFUNCTYPE, byref, c_bool, c_char, c_char_p, c_double, c_int,
-                    c_size_t, c_uint32, c_void_p)
+from ctypes import (byref, c_bool, c_char, c_char_p, c_double, c_int, c_size_t, c_uint32,
+                    c_void_p)
 from functools import cache
 from pathlib import Path
 
@@ -25,22 +23,17 @@ from hydrocyl.cli import main as cli_main
 from hydrocyl.cosim.plant import FmuPlant
 from hydrocyl.errors import UserError
 from hydrocyl.fmu.cross_compile import available_targets
-from hydrocyl.fmu.fmi3 import (CROSS_PLATFORMS, DEFAULT_FMU3, PLATFORM, build_fmu3,
+from hydrocyl.fmu.fmi3 import (CROSS_PLATFORMS, DEFAULT_FMU3, PLATFORM,
                                event_indicator_value_references, time_value_reference)
 from hydrocyl.models.validation_cases import validation_cases
 from hydrocyl.paths import MODEL_NAME
 from hydrocyl.studies import validation
+from fmi3_library import LOG, fmu3_path, load_fmi3_library
 from support import OUTPUTS, fmu_path, value_references
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 STOP_TIME = 0.3
 INTERVAL = 1e-3
-
-
-@cache
-def fmu3_path() -> Path:
-    build_fmu3(DEFAULT_FMU3)
-    return DEFAULT_FMU3
 
 
 def _inputs() -> np.ndarray:
@@ -133,35 +126,6 @@ def test_the_master_loop_names_the_fmi_version_it_drives():
 
 # ---- the bare library through ctypes --------------------------------------------------------
 
-LOG = CFUNCTYPE(None, c_void_p, c_int, c_char_p, c_char_p)
-_P, _B = c_void_p, c_bool
-SIGNATURES = {
-    "fmi3InstantiateModelExchange": (_P, [c_char_p, c_char_p, c_char_p, _B, _B, _P, LOG]),
-    "fmi3InstantiateCoSimulation": (_P, [c_char_p, c_char_p, c_char_p, _B, _B, _B, _B, _P,
-                                         c_size_t, _P, LOG, _P]),
-    "fmi3FreeInstance": (None, [_P]),
-    "fmi3EnterInitializationMode": (c_int, [_P, _B, c_double, c_double, _B, c_double]),
-    **{name: (c_int, [_P]) for name in (
-        "fmi3ExitInitializationMode", "fmi3EnterEventMode", "fmi3Terminate", "fmi3Reset",
-        "fmi3EnterContinuousTimeMode", "fmi3EnterStepMode")},
-    "fmi3GetFloat64": (c_int, [_P, _P, c_size_t, _P, c_size_t]),
-    "fmi3SetFloat64": (c_int, [_P, _P, c_size_t, _P, c_size_t]),
-    "fmi3GetInt32": (c_int, [_P, _P, c_size_t, _P, c_size_t]),
-    "fmi3DoStep": (c_int, [_P, c_double, c_double, _B, _P, _P, _P, _P]),
-    "fmi3UpdateDiscreteStates": (c_int, [_P, _P, _P, _P, _P, _P, _P]),
-    "fmi3CompletedIntegratorStep": (c_int, [_P, _B, _P, _P]),
-    "fmi3SetTime": (c_int, [_P, c_double]),
-    **{name: (c_int, [_P, _P, c_size_t]) for name in (
-        "fmi3SetContinuousStates", "fmi3GetContinuousStates",
-        "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators",
-        "fmi3GetNominalsOfContinuousStates")},
-    "fmi3GetFMUState": (c_int, [_P, _P]),
-    "fmi3SetFMUState": (c_int, [_P, _P]),
-    "fmi3FreeFMUState": (c_int, [_P, _P]),
-    "fmi3SerializedFMUStateSize": (c_int, [_P, _P, _P]),
-    "fmi3SerializeFMUState": (c_int, [_P, _P, _P, c_size_t]),
-    "fmi3DeserializeFMUState": (c_int, [_P, _P, c_size_t, _P]),
-}
 N_STATES = 5
 
 
@@ -169,16 +133,7 @@ N_STATES = 5
 def library() -> ctypes.CDLL:
     """The FMI 3.0 binary: the built FMU's, or that of HYDROCYL_FUZZ_FMU3 (ci/fuzz.sh: the
     sanitizer build, its runtime preloaded)."""
-    directory = tempfile.mkdtemp(prefix="hydrocyl-fmu3-")
-    with zipfile.ZipFile(os.environ.get("HYDROCYL_FUZZ_FMU3") or fmu3_path()) as fmu:
-        fmu.extractall(directory)
-    binary = Path(directory) / "binaries" / PLATFORM / f"{MODEL_NAME}.so"
-    loaded = ctypes.CDLL(str(binary))
-    shutil.rmtree(directory, ignore_errors=True)  # (the loaded library stays mapped)
-    for name, (restype, argtypes) in SIGNATURES.items():
-        function = getattr(loaded, name)
-        function.restype, function.argtypes = restype, argtypes
-    return loaded
+    return load_fmi3_library(Path(os.environ.get("HYDROCYL_FUZZ_FMU3") or fmu3_path()))
 
 
 class Instance:

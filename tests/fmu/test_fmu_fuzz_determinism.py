@@ -1,8 +1,9 @@
-"""The FMI call-sequence fuzz (tests/fmu/test_fmu_fuzz.py) makes the same calls whatever ran before it
-in the process. In a suite, the tests before it have imported the project's modules (Hypothesis
-reads literals from the modules loaded) and allocated and freed memory (FMU states get other
-addresses): the fuzz is run alone and after both, in fresh interpreters, and the digests of
-their calls (function, state, status of each, in order) must be equal."""
+"""The FMI call-sequence fuzzes (tests/fmu/test_fmu_fuzz.py: FMI 2.0; tests/fmu/test_fmu3_fuzz.py:
+FMI 3.0, both of its runs) make the same calls whatever ran before them in the process. In a
+suite, the tests before them have imported the project's modules (Hypothesis reads literals from
+the modules loaded) and allocated and freed memory (FMU states get other addresses): each fuzz
+is run alone and after both, in fresh interpreters, and the digests of their calls (function,
+state, status of each, in order) must be equal."""
 from __future__ import annotations
 
 import json
@@ -11,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 
 TESTS = Path(__file__).parent
 SEQUENCES = 40
@@ -33,23 +35,36 @@ if sys.argv[1] == "after_the_rest":
         libc.free(block)
 sys.exit(pytest.main([sys.argv[2], "-q", "-p", "no:randomly", "-p", "no:cacheprovider"]))
 """
+# each fuzz: its test, the variable that names its summary file, its runs (None: the summary is
+# the one run's; else the summary holds an entry per run)
+FUZZES = {
+    "fmi2": ("test_fmu_fuzz.py::test_random_fmi_call_sequences_keep_the_state_machine",
+             "HYDROCYL_FUZZ_SUMMARY", None),
+    "fmi3": ("test_fmu3_fuzz.py", "HYDROCYL_FUZZ3_SUMMARY", ("co-simulation", "model-exchange")),
+}
 
 
-def fuzz_summary(order: str, tmp_path: Path) -> dict:
-    summary = tmp_path / f"{order}.json"
+def fuzz_summaries(fuzz: str, order: str, tmp_path: Path) -> dict[str | None, dict]:
+    """The summary of each run of the fuzz, run in a fresh interpreter."""
+    test, summary_variable, runs = FUZZES[fuzz]
+    summary = tmp_path / f"{fuzz}-{order}.json"
     environment = dict(os.environ, HYDROCYL_FUZZ_SEQUENCES=str(SEQUENCES),
-                       HYDROCYL_FUZZ_SUMMARY=str(summary))
-    test = f"{TESTS / 'test_fmu_fuzz.py'}::test_random_fmi_call_sequences_keep_the_state_machine"
-    result = subprocess.run([sys.executable, "-c", RUN_FUZZ, order, test], env=environment,
-                            cwd=TESTS.parents[1], capture_output=True, text=True, timeout=600)
+                       **{summary_variable: str(summary)})
+    result = subprocess.run([sys.executable, "-c", RUN_FUZZ, order, str(TESTS / test)],
+                            env=environment, cwd=TESTS.parents[1], capture_output=True, text=True,
+                            timeout=600)
     assert result.returncode == 0, f"fuzz run {order} failed:\n{result.stdout}{result.stderr}"
-    return json.loads(summary.read_text())
+    written = json.loads(summary.read_text())
+    return {None: written} if runs is None else {run: written[run] for run in runs}
 
 
-def test_fuzz_makes_the_same_calls_alone_and_after_the_rest_of_the_suite(tmp_path):
-    alone = fuzz_summary("alone", tmp_path)
-    other = fuzz_summary("after_the_rest", tmp_path)
-    assert alone["calls"] > SEQUENCES   # (sequences of real calls were made)
-    assert (other["sequences"], other["calls"], other["outcomes"]) == \
-        (alone["sequences"], alone["calls"], alone["outcomes"])
-    assert other["call_digest"] == alone["call_digest"]
+@pytest.mark.parametrize("fuzz", list(FUZZES))
+def test_fuzz_makes_the_same_calls_alone_and_after_the_rest_of_the_suite(fuzz, tmp_path):
+    alone = fuzz_summaries(fuzz, "alone", tmp_path)
+    other = fuzz_summaries(fuzz, "after_the_rest", tmp_path)
+    assert alone.keys() == other.keys()
+    for run in alone:
+        assert alone[run]["calls"] > SEQUENCES   # (sequences of real calls were made)
+        assert (other[run]["sequences"], other[run]["calls"], other[run]["outcomes"]) == \
+            (alone[run]["sequences"], alone[run]["calls"], alone[run]["outcomes"]), run
+        assert other[run]["call_digest"] == alone[run]["call_digest"], run

@@ -1,0 +1,372 @@
+"""The FMI 3.0 fuzz's calls of values, co-simulation and model exchange, and the whole machine
+(with the lifecycle of fmi3_state_machine.py and the FMU states of fmi3_fmu_states.py) bound to
+the library: fixture fmi3_machine, for tests/fmu/test_fmu3_fuzz.py."""
+from __future__ import annotations
+
+import math
+from ctypes import byref, c_bool, c_char_p, c_double, c_size_t, c_uint32, c_void_p
+
+import pytest
+from hypothesis import strategies as st
+from hypothesis.stateful import rule
+
+from fmi3_fmu_states import FmuStateCalls
+from fmi3_library import OTHER_TYPES
+from fmi3_state_machine import (CONTINUOUS_TIME, EVENT, INDICATOR_VRS, INITIALIZATION,
+                                INSTANTIATED, KNOWN_VRS, N_INDICATORS, N_STATES, STEP, TIME_VR,
+                                any_vr)
+from fuzz_common import (DISCARD, ERROR, NAME_OF, OK, PARAMETERS, SETTABLE, STATE_OUTPUTS, VR,
+                         WARNING, Statistics, arguments, communication_point, forces,
+                         point_offsets, run_one_of, slot, start_parameters, start_values,
+                         step_counts, step_sizes, step_valid, then_actions, valve_signals,
+                         value_for)
+
+ME_ARRAYS = {   # function: how many values it has
+    "fmi3GetContinuousStateDerivatives": N_STATES, "fmi3GetEventIndicators": N_INDICATORS,
+    "fmi3GetContinuousStates": N_STATES, "fmi3GetNominalsOfContinuousStates": N_STATES}
+null_outs = st.sampled_from((None,) * 9 + (0, 1, 2, 3))   # which out-argument is NULL, if any
+sizes_off = st.sampled_from((0,) * 6 + (-1, 1))           # a wrong array size
+assignments = st.lists(st.sampled_from(sorted(SETTABLE)), min_size=1, max_size=3,
+                       unique=True).flatmap(
+    lambda names: st.tuples(st.just(names), st.tuples(*[value_for(n) for n in names])))
+
+
+class Fmi3AllCalls(FmuStateCalls):
+    """Hypothesis picks its rules uniformly: the single calls are grouped into rules so that the
+    ones that reach the deeper states (a normal start, stretches of steps or integration) come up
+    often enough."""
+
+    @rule(data=st.data())
+    def lifecycle_call(self, data):
+        run_one_of(data, (self.instantiate, self.free_instance, self.enter_initialization,
+                          self.exit_initialization, self.terminate, self.reset,
+                          self.mode_change))
+
+    @rule(data=st.data())
+    def value_call(self, data):
+        run_one_of(data, (self.set_float64, self.get_float64, self.other_types,
+                          self.set_debug_logging, self.not_offered, self.version,
+                          self.get_number))
+
+    @rule(data=st.data())
+    def step_call(self, data):
+        run_one_of(data, (self.do_step, self.update_discrete_states, self.set_time,
+                          self.get_me_array, self.set_continuous_states,
+                          self.completed_integrator_step))
+
+    @rule(data=st.data())
+    def fmu_state_call(self, data):
+        run_one_of(data, (self.get_state, self.set_state, self.free_state, self.serialize,
+                          self.deserialize))
+
+    @rule(slot_index=slot, parameters=start_parameters)
+    def start_normally_too(self, slot_index, parameters):
+        self.start_normally(slot_index, parameters)
+
+    @rule(slot_index=slot, parameters=start_parameters)
+    def start_normally(self, slot_index, parameters):
+        """What an importer does to (re)start a run: reset, parameters, initialization (each
+        call checked like any other)."""
+        instance = self.pick(slot_index)
+        if instance is None:
+            return
+        self.reset(slot_index)
+        if parameters:
+            values = start_values(parameters)
+            self.set_float64_values(instance, list(values), list(values.values()))
+        self.enter_initialization(slot_index, False, 0.0, 0.0, False, 0.0)
+        self.exit_initialization(slot_index)
+
+
+    # -- get and set -----------------------------------------------------------------------------
+
+    def set_float64_values(self, instance: Instance, names: list[str], values: list[float],
+                           extra_vrs: tuple[int, ...] = (), n_values: int | None = None) -> int:
+        vrs = [VR[n] for n in names] + list(extra_vrs)
+        all_values = list(values) + [1.0] * len(extra_vrs)
+        n_values = len(vrs) if n_values is None else n_values
+        mode = instance.snapshot.mode
+        valid = not extra_vrs and n_values == len(vrs) and all(
+            math.isfinite(x) and (n not in PARAMETERS or mode in (INSTANTIATED, INITIALIZATION))
+            for n, x in zip(names, values))
+        size = max(1, len(vrs), n_values)
+        status = self.checked(instance, "fmi3SetFloat64", {OK} if valid else {ERROR},
+                              (c_uint32 * size)(*vrs), len(vrs),
+                              (c_double * size)(*all_values), n_values)
+        if status == OK:
+            instance.snapshot.values.update(zip(names, values))
+        return status
+
+    @arguments(slot_index=slot, assignment=assignments,
+               extra=st.sampled_from(((),) * 6 + ((999,), (VR["y"],), (TIME_VR,),
+                                                  (INDICATOR_VRS[0],))),
+               size_off=sizes_off)
+    def set_float64(self, slot_index, assignment, extra, size_off):
+        instance = self.pick(slot_index)
+        names, values = assignment
+        if instance is None:
+            vr = (c_uint32 * 1)(VR[names[0]])
+            return self.null_instance("fmi3SetFloat64", vr, 1, (c_double * 1)(values[0]), 1)
+        self.set_float64_values(instance, names, list(values), extra,
+                                len(names) + len(extra) + size_off)
+
+    @arguments(slot_index=slot, vrs=st.lists(any_vr, max_size=10), null_arrays=st.booleans(),
+               wrong_size=st.sampled_from((0,) * 6 + (-1, 1)))
+    def get_float64(self, slot_index, vrs, null_arrays, wrong_size):
+        instance = self.pick(slot_index)
+        n = len(vrs)
+        n_values = max(0, n + wrong_size)
+        vr_array = None if null_arrays else (c_uint32 * max(1, n))(*vrs)
+        values = None if null_arrays else (c_double * max(1, n, n_values))()
+        if instance is None:
+            return self.null_instance("fmi3GetFloat64", vr_array, n, values, n_values)
+        valid = n_values == n and not (null_arrays and n) and all(vr in KNOWN_VRS for vr in vrs)
+        status = self.checked(instance, "fmi3GetFloat64", {OK} if valid else {ERROR}, vr_array,
+                              n, values, n_values)
+        if status != OK or n == 0:
+            return
+        snapshot = instance.snapshot
+        for vr, x in zip(vrs, values):
+            name = NAME_OF.get(vr)
+            if vr == TIME_VR:
+                assert x == snapshot.time, f"time = {x!r}, the model's {snapshot.time!r}"
+            elif name in SETTABLE:
+                assert x == snapshot.values[name], f"{name} = {x!r}, set {snapshot.values[name]!r}"
+            elif name in STATE_OUTPUTS:
+                assert math.isfinite(x), f"state {name} = {x!r}"
+                if snapshot.mode == INITIALIZATION:
+                    assert x == snapshot.values[f"{name}_start"]
+
+    @arguments(slot_index=slot, vrs=st.lists(any_vr, max_size=3), null_arrays=st.booleans(),
+               io=st.sampled_from(("Get", "Set")))
+    def other_types(self, slot_index, vrs, null_arrays, io):
+        """The FMU has Float64 variables only: any other type's value reference is unknown (each
+        type's getter or setter in turn, each refusal moving the model to the error state)."""
+        n = len(vrs)
+        for kind in OTHER_TYPES + ("Binary", "Clock"):
+            instance, function = self.pick(slot_index), f"fmi3{io}{kind}"
+            vr_array = None if null_arrays else (c_uint32 * max(1, n))(*vrs)
+            element = c_char_p if kind == "String" else c_void_p if kind == "Binary" else c_double
+            values = None if null_arrays else (element * max(1, n))()
+            sizes = None if null_arrays else (c_size_t * max(1, n))()
+            args = {"Binary": (vr_array, n, sizes, values, n),
+                    "Clock": (vr_array, n, values)}.get(kind, (vr_array, n, values, n))
+            if instance is None:
+                self.null_instance(function, *args)
+            else:
+                self.checked(instance, function, {OK} if n == 0 else {ERROR}, *args)
+
+    # -- co-simulation -------------------------------------------------------------------------
+
+    @arguments(slot_index=slot, offset=point_offsets, h=step_sizes, no_set_prior=st.booleans(),
+               null_out=null_outs)
+    def do_step(self, slot_index, offset, h, no_set_prior, null_out=None):
+        instance = self.pick(slot_index)
+        time = instance.snapshot.time if instance else 0.0
+        point = communication_point(offset, time)
+        flags = [c_bool(True) for _ in range(3)]   # eventHandlingNeeded, terminate, earlyReturn
+        last = c_double(math.nan)
+        outs = [byref(f) for f in flags] + [byref(last)]
+        if null_out is not None:
+            outs[null_out] = None
+        if instance is None:
+            return self.null_instance("fmi3DoStep", point, h, no_set_prior, *outs)
+        valid = step_valid(point, h, time) and null_out is None
+        status = self.checked(instance, "fmi3DoStep", {OK, WARNING, DISCARD} if valid else {ERROR},
+                              point, h, no_set_prior, *outs)
+        if status == ERROR:
+            return
+        assert not any(f.value for f in flags), \
+            "doStep asked for event handling or to terminate, or returned early"
+        if status == DISCARD:
+            assert point <= last.value <= point + h, f"last successful time {last.value}"
+        else:
+            assert last.value == point + h, f"last successful time {last.value}, not {point + h}"
+        instance.snapshot.time = last.value
+
+    @rule(slot_index=slot, steps=step_counts, u=valve_signals, force=forces, then=then_actions)
+    def run_steps(self, slot_index, steps, u, force, then):
+        """A stretch of ordinary 1 ms steps with constant inputs (a force too large for the model
+        makes the solver give up: fmi3Discard), then maybe terminate."""
+        instance = self.pick(slot_index)
+        if instance is None or instance.snapshot.mode != STEP:
+            return
+        if self.set_float64_values(instance, ["U", "F_d"], [u, force]) != OK:
+            return
+        for _ in range(steps):
+            self.do_step(slot_index, "match", 1e-3, True)
+            if instance.snapshot.mode != STEP:
+                break
+        if then == "terminate":
+            self.terminate(slot_index)
+
+
+    # -- model exchange ------------------------------------------------------------------------
+
+    @arguments(slot_index=slot, function=st.sampled_from(("fmi3EnterEventMode",
+                                                     "fmi3EnterContinuousTimeMode",
+                                                     "fmi3EvaluateDiscreteStates")))
+    def mode_change(self, slot_index, function):
+        next_mode = {"fmi3EnterEventMode": EVENT, "fmi3EnterContinuousTimeMode": CONTINUOUS_TIME}
+        if self.simple_call(slot_index, function, {OK}) == OK and function in next_mode:
+            self.pick(slot_index).snapshot.mode = next_mode[function]
+
+    @arguments(slot_index=slot, null_out=st.sampled_from((None,) * 9 + (0, 1, 2, 3, 4, 5)))
+    def update_discrete_states(self, slot_index, null_out=None):
+        instance = self.pick(slot_index)
+        flags = [c_bool(True) for _ in range(5)]
+        next_time = c_double(math.nan)
+        outs = [byref(f) for f in flags] + [byref(next_time)]
+        if null_out is not None:
+            outs[null_out] = None
+        if instance is None:
+            return self.null_instance("fmi3UpdateDiscreteStates", *outs)
+        if self.checked(instance, "fmi3UpdateDiscreteStates",
+                        {OK} if null_out is None else {ERROR}, *outs) == OK:
+            need_update, terminate, nominals_changed, _, next_time_defined = (
+                f.value for f in flags)
+            assert not (need_update or terminate or nominals_changed or next_time_defined), \
+                "no discrete states, no time events, nominals fixed"
+
+    @arguments(slot_index=slot, dt=st.sampled_from((1e-4, 1e-4, 1e-3, 0.0, -1e-3, 1e6, math.nan,
+                                               math.inf)))
+    def set_time(self, slot_index, dt):
+        instance = self.pick(slot_index)
+        time = (instance.snapshot.time if instance else 0.0) + dt
+        if instance is None:
+            return self.null_instance("fmi3SetTime", time)
+        if self.checked(instance, "fmi3SetTime", {OK} if math.isfinite(time) else {ERROR},
+                        time) == OK:
+            instance.snapshot.time = time
+
+    @arguments(slot_index=slot, function=st.sampled_from(sorted(ME_ARRAYS)), size_off=sizes_off,
+               null_array=st.sampled_from((False,) * 7 + (True,)))
+    def get_me_array(self, slot_index, function, size_off, null_array):
+        """The evaluation of the model equations; returns the values if OK."""
+        instance = self.pick(slot_index)
+        n = max(0, ME_ARRAYS[function] + size_off)
+        values = (c_double * max(1, n))(*[math.nan] * max(1, n))
+        array = None if null_array else values
+        if instance is None:
+            return self.null_instance(function, array, n)
+        valid = n == ME_ARRAYS[function] and not null_array
+        allowed = {OK, DISCARD} if function == "fmi3GetContinuousStateDerivatives" else {OK}
+        if self.checked(instance, function, allowed if valid else {ERROR}, array, n) != OK:
+            return None
+        result = list(values)[:n]
+        assert all(math.isfinite(x) for x in result), f"{function}: {result}"
+        if function == "fmi3GetNominalsOfContinuousStates":
+            assert all(x > 0 for x in result), f"nominals {result}"
+        if function == "fmi3GetContinuousStates" and instance.snapshot.mode == INITIALIZATION:
+            assert result == [instance.snapshot.values[f"{name}_start"] for name in STATE_OUTPUTS]
+        return result
+
+    @arguments(slot_index=slot, which=st.sampled_from(("fmi3GetNumberOfContinuousStates",
+                                                  "fmi3GetNumberOfEventIndicators")),
+               null_pointer=st.sampled_from((False,) * 5 + (True,)))
+    def get_number(self, slot_index, which, null_pointer):
+        instance = self.pick(slot_index)
+        n = c_size_t(999)
+        pointer = None if null_pointer else byref(n)
+        if instance is None:
+            return self.null_instance(which, pointer)
+        if self.checked(instance, which, {ERROR} if null_pointer else {OK}, pointer) == OK:
+            assert n.value == (N_STATES if which.endswith("States") else N_INDICATORS)
+
+    @arguments(slot_index=slot, kind=st.sampled_from(("same", "same", "moved", "nan", "inf",
+                                                      "short", "null")))
+    def set_continuous_states(self, slot_index, kind):
+        instance = self.pick(slot_index)
+        x = [instance.snapshot.values[f"{name}_start"] for name in STATE_OUTPUTS] if instance \
+            else [0.0] * N_STATES
+        x = [v * 1.001 + 1e-6 for v in x] if kind == "moved" else x
+        x[1] = {"nan": math.nan, "inf": math.inf}.get(kind, x[1])
+        n = N_STATES - (kind == "short")
+        array = None if kind == "null" else (c_double * N_STATES)(*x)
+        if instance is None:
+            return self.null_instance("fmi3SetContinuousStates", array, n)
+        self.set_states(instance, array, n, kind in ("same", "moved"))
+
+    def set_states(self, instance, array, n: int, valid: bool) -> int:
+        return self.checked(instance, "fmi3SetContinuousStates", {OK} if valid else {ERROR},
+                            array, n)
+
+    @arguments(slot_index=slot, no_set_prior=st.booleans(),
+               null_out=st.sampled_from((None,) * 7 + (0, 1)))
+    def completed_integrator_step(self, slot_index, no_set_prior, null_out=None):
+        instance = self.pick(slot_index)
+        flags = [c_bool(True), c_bool(True)]   # enterEventMode, terminateSimulation
+        outs = [byref(f) for f in flags]
+        if null_out is not None:
+            outs[null_out] = None
+        if instance is None:
+            return self.null_instance("fmi3CompletedIntegratorStep", no_set_prior, *outs)
+        if self.checked(instance, "fmi3CompletedIntegratorStep",
+                        {OK, WARNING} if null_out is None else {ERROR}, no_set_prior,
+                        *outs) != ERROR:
+            assert not any(f.value for f in flags), "no step events, never asks to terminate"
+
+    @rule(slot_index=slot, steps=step_counts, u=valve_signals, force=forces,
+          h=st.sampled_from((1e-6, 1e-6, 1e-5, 1e-3)), event=st.booleans(), then=then_actions)
+    def integrate(self, slot_index, steps, u, force, h, event, then):
+        """What a model exchange importer does: from Event Mode into Continuous-Time Mode, steps
+        of explicit Euler (states, derivatives, time, states, completed step; a step whose
+        derivatives are discarded ends the stretch), maybe an event, maybe terminate."""
+        instance = self.pick(slot_index)
+        if instance is None or not instance.model_exchange or \
+                instance.snapshot.mode not in (EVENT, CONTINUOUS_TIME):
+            return
+        if instance.snapshot.mode == EVENT:
+            self.update_discrete_states(slot_index)
+            self.mode_change(slot_index, "fmi3EnterContinuousTimeMode")
+        if self.set_float64_values(instance, ["U", "F_d"], [u, force]) != OK:
+            return
+        for _ in range(steps):
+            x = self.get_me_array(slot_index, "fmi3GetContinuousStates", 0, False)
+            dx = self.get_me_array(slot_index, "fmi3GetContinuousStateDerivatives", 0, False)
+            if x is None or dx is None:
+                break
+            self.set_time(slot_index, h)
+            moved = [a + h * b for a, b in zip(x, dx)]
+            if self.set_states(instance, (c_double * N_STATES)(*moved), N_STATES,
+                               all(math.isfinite(v) for v in moved)) != OK:
+                break
+            self.completed_integrator_step(slot_index, True)
+            if instance.snapshot.mode != CONTINUOUS_TIME:
+                break
+        if event:
+            self.mode_change(slot_index, "fmi3EnterEventMode")
+            self.update_discrete_states(slot_index)
+            self.mode_change(slot_index, "fmi3EnterContinuousTimeMode")
+        if then == "terminate":
+            self.terminate(slot_index)
+
+    def advance(self, slot_index: int, steps: int) -> None:
+        """Steps of either interface (for state_round_trip)."""
+        instance = self.pick(slot_index)
+        if instance is not None and instance.model_exchange:
+            self.integrate(slot_index, steps, 0.5, 0.0, 1e-6, False, "continue")
+        else:
+            self.run_steps(slot_index, steps, 0.5, 0.0, "continue")
+
+
+# Hypothesis seeds a state machine's sequences from its class's source: one class per interface,
+# so that the two runs draw different sequences.
+class CoSimulationFirst(Fmi3AllCalls):
+    first_model_exchange = False
+
+
+class ModelExchangeFirst(Fmi3AllCalls):
+    first_model_exchange = True
+
+
+@pytest.fixture
+def fmi3_machine(fmi3_library):
+    """A function of the first instance's interface (model_exchange: bool) that gives the machine
+    for it bound to the FMI 3.0 library, with fresh statistics."""
+    def bind(model_exchange: bool):
+        lib, token, _ = fmi3_library
+        Fmi3AllCalls.lib, Fmi3AllCalls.token = lib, token.encode()
+        Fmi3AllCalls.stats = Statistics()
+        return ModelExchangeFirst if model_exchange else CoSimulationFirst
+    return bind

@@ -1,0 +1,377 @@
+"""A model of the FMI 3.0 state machine (FMI 3.0 section 2.3: the common states, model exchange's
+Event and Continuous-Time Mode, co-simulation's Step Mode) and checked ctypes calls of the plant
+FMU's FMI 3.0 C API, for the random call sequences of tests/fmu/test_fmu3_fuzz.py.
+
+The FMU's model description decides which states exist (checked by the fixture): no structural
+parameters, so no Configuration Mode; co-simulation with hasEventMode = false, so no Event Mode in
+co-simulation and exitInitializationMode goes to Step Mode; doStep is synchronous and without
+intermediate update. Every checked call must return a status the standard allows in the model's
+state for those arguments (not allowed there, or bad arguments: fmi3Error, which puts the instance
+into the error state; never fmi3Fatal), and nothing may crash. Log messages must come only through
+enabled categories with the category's status. FMI 3.0 has no memory callbacks: the FMU
+allocates with its own malloc, so the fuzz cannot account for every block as the FMI 2.0 one
+does. ci/fuzz.sh runs it under AddressSanitizer (bad frees, use after free, overflows); the leak
+check of FMI 3.0 is ci/memcheck.sh's valgrind over tests/c/fmu3_loop.c (FMU states left for
+fmi3FreeInstance included).
+
+The calls of model exchange and of FMU states are in fmi3_calls.py and fmi3_fmu_states.py.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+from ctypes import c_char_p, c_double, c_uint32
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+from fmpy import read_model_description
+from hypothesis import strategies as st
+from hypothesis.stateful import RuleBasedStateMachine, initialize
+
+from fmi3_library import LOG, NOT_OFFERED, OTHER_TYPES, SIGNATURES, fmu3_path, load_fmi3_library
+from fuzz_common import (CATEGORIES, DISCARD, ERROR, OK, SETTABLE, SLOTS, STATE_OUTPUTS,
+                         STATUS_NAMES, VR, WARNING, Snapshot, Statistics, arguments,
+                         category_lists, check_log, parameters_valid, slot)
+from hydrocyl.fmu.fmi3 import event_indicator_value_references, time_value_reference
+from hydrocyl.paths import BUILD_DIR
+
+SUMMARY = Path(os.environ.get("HYDROCYL_FUZZ3_SUMMARY", BUILD_DIR / "fmu3-fuzz-summary.json"))
+
+# ---- states of the FMI 3.0 state machine this FMU has ----------------------------------------
+INSTANTIATED, INITIALIZATION, EVENT, CONTINUOUS_TIME, STEP, TERMINATED, ERROR_STATE = (
+    "Instantiated", "Initialization Mode", "Event Mode", "Continuous-Time Mode", "Step Mode",
+    "Terminated", "error")
+ALL_STATES = frozenset({INSTANTIATED, INITIALIZATION, EVENT, CONTINUOUS_TIME, STEP, TERMINATED,
+                        ERROR_STATE})
+ME_STATES = ALL_STATES - {STEP}
+CS_STATES = ALL_STATES - {EVENT, CONTINUOUS_TIME}
+# the getters also in the error state, "for diagnostic purposes" (section 2.2.4, fmi3Error)
+GET_STATES = frozenset({INITIALIZATION, EVENT, CONTINUOUS_TIME, STEP, TERMINATED, ERROR_STATE})
+SET_STATES = frozenset({INSTANTIATED, INITIALIZATION, EVENT, CONTINUOUS_TIME, STEP})
+ME_GET_STATES = frozenset({INITIALIZATION, EVENT, CONTINUOUS_TIME, TERMINATED, ERROR_STATE})
+FMU_STATE_FUNCTIONS = ("fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState",
+                       "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState",
+                       "fmi3DeserializeFMUState")
+# where the standard's tables (section 2.3 and the interfaces' state machines, read as the
+# Reference FMUs read them) allow each call, for an instance of the interface that has it
+ALLOWED_IN = {
+    "fmi3SetDebugLogging": ALL_STATES,
+    "fmi3EnterInitializationMode": {INSTANTIATED},
+    "fmi3ExitInitializationMode": {INITIALIZATION},
+    "fmi3Terminate": {EVENT, CONTINUOUS_TIME, STEP},
+    "fmi3Reset": ALL_STATES,
+    **{f"fmi3Get{t}": GET_STATES for t in ("Float64", "Binary", "Clock") + OTHER_TYPES},
+    **{f"fmi3Set{t}": SET_STATES for t in ("Float64", "Binary", "Clock") + OTHER_TYPES},
+    **{name: ALL_STATES for name in FMU_STATE_FUNCTIONS},
+    **{name: set() for name in NOT_OFFERED},   # (declared not offered: always fmi3Error)
+    "fmi3DoStep": {STEP},
+    # model exchange
+    "fmi3EnterEventMode": {CONTINUOUS_TIME},
+    "fmi3EvaluateDiscreteStates": {EVENT},
+    "fmi3UpdateDiscreteStates": {EVENT},
+    "fmi3EnterContinuousTimeMode": {EVENT},
+    "fmi3CompletedIntegratorStep": {CONTINUOUS_TIME},
+    "fmi3SetTime": {EVENT, CONTINUOUS_TIME},
+    "fmi3SetContinuousStates": {CONTINUOUS_TIME},
+    **{name: ME_GET_STATES for name in (
+        "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators", "fmi3GetContinuousStates",
+        "fmi3GetNominalsOfContinuousStates")},
+    "fmi3GetNumberOfEventIndicators": ALL_STATES,
+    "fmi3GetNumberOfContinuousStates": ALL_STATES,
+}
+MODEL_EXCHANGE_ONLY = frozenset({
+    "fmi3EnterEventMode", "fmi3EvaluateDiscreteStates", "fmi3UpdateDiscreteStates",
+    "fmi3EnterContinuousTimeMode", "fmi3CompletedIntegratorStep", "fmi3SetTime",
+    "fmi3SetContinuousStates", "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators",
+    "fmi3GetContinuousStates", "fmi3GetNominalsOfContinuousStates",
+    "fmi3GetNumberOfEventIndicators", "fmi3GetNumberOfContinuousStates"})
+# fmi3Discard only where the standard defines it: doStep, and the evaluation of the model
+# equations (a state outside the model's range: the integrator retries a smaller step)
+DISCARDING = {"fmi3DoStep", "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators"}
+
+TIME_VR = time_value_reference()
+INDICATOR_VRS = tuple(sorted(event_indicator_value_references().values()))
+N_STATES, N_INDICATORS = len(STATE_OUTPUTS), len(INDICATOR_VRS)
+KNOWN_VRS = tuple(sorted(VR.values())) + (TIME_VR,) + INDICATOR_VRS
+UNKNOWN_VRS = tuple(sorted({max(KNOWN_VRS) + 1, 999, 2000, 2**31, 2**32 - 1} - set(KNOWN_VRS)))
+any_vr = st.one_of(st.sampled_from(KNOWN_VRS), st.sampled_from(UNKNOWN_VRS))
+ENVIRONMENT = 0x5EED   # the instanceEnvironment passed: the logger must get it back
+
+
+def fresh_snapshot() -> Snapshot:
+    return Snapshot(INSTANTIATED, 0.0, dict(SETTABLE))
+
+
+@dataclass
+class Message:
+    status: int
+    category: str
+    text: str
+
+
+class Logger:
+    """An fmi3LogMessageCallback that keeps the messages (and the environment it is given)."""
+
+    def __init__(self):
+        self.messages: list[Message] = []
+        self.environments: set[int | None] = set()
+        self.callback = LOG(self._log)
+
+    def _log(self, environment, status, category, message):
+        self.environments.add(environment)
+        self.messages.append(Message(status, (category or b"").decode(),
+                                     (message or b"").decode(errors="replace")))
+
+
+@dataclass
+class Instance:
+    handle: int
+    logger: Logger
+    model_exchange: bool
+    has_logger: bool
+    snapshot: Snapshot = field(default_factory=fresh_snapshot)
+    logging_on: bool = False
+    categories: set[str] = field(default_factory=lambda: set(CATEGORIES))
+    # live FMU states by address, in the order they were made: a state is chosen by its place
+    # in this order, never by its address (the FMU mallocs them: a freed state's address may be
+    # a new state's, so no freed one is passed again)
+    states: dict[int, Snapshot] = field(default_factory=dict)
+
+    def enabled(self, category: str) -> bool:
+        return self.logging_on and category in self.categories
+
+    def states_of_interface(self) -> frozenset[str]:
+        return ME_STATES if self.model_exchange else CS_STATES
+
+
+class Fmi3Calls(RuleBasedStateMachine):
+    """One sequence: up to SLOTS instances (model exchange or co-simulation) and the FMU states and
+    serialized buffers made from them, driven by random calls, every call checked against the
+    model. first_model_exchange: what the first instance of every sequence is instantiated
+    for."""
+
+    lib: ctypes.CDLL
+    token: bytes
+    stats: Statistics
+    first_model_exchange: bool
+
+    def __init__(self):
+        super().__init__()
+        self.instances: list[Instance | None] = [None] * SLOTS
+        self.loggers: list[Logger] = []   # (kept alive until the sequence ends)
+        self.blobs = []
+        self.foreign: list = []   # buffers that are not FMU states
+        self.latest_state: int | None = None
+        self.stats.sequences += 1
+        self.stats.digest.update(b"sequence;")
+
+    # -- the checked call ----------------------------------------------------------------------
+
+    def call(self, instance: Instance | None, function: str, *args):
+        mode = instance.snapshot.mode if instance is not None else None
+        before = len(instance.logger.messages) if instance is not None else 0
+        result = getattr(self.lib, function)(instance.handle if instance else None, *args)
+        if SIGNATURES[function][0] is None:
+            self.stats.record(function, mode, None)
+            return None
+        assert result in (OK, WARNING, DISCARD, ERROR), \
+            f"{function} returned {result}: not a status this FMU may return"
+        self.stats.statuses[STATUS_NAMES[result]] += 1
+        self.stats.record(function, mode, STATUS_NAMES[result])
+        if instance is not None:
+            check_log(instance.logger.messages[before:], instance.enabled, function, result,
+                      printf_format=False)
+        return result
+
+    def expect(self, instance: Instance, function: str, status: int, allowed: set[int]) -> None:
+        """status must be one the standard allows for the call in the model's state and one the
+        FMU promises for these arguments; an error moves the model to the error state."""
+        mode = instance.snapshot.mode
+        if mode not in ALLOWED_IN[function] or (function in MODEL_EXCHANGE_ONLY
+                                                 and not instance.model_exchange):
+            allowed = {ERROR}   # refused: not allowed in this state or for this interface
+        assert status != DISCARD or function in DISCARDING, \
+            f"{function} in state {mode}: Discard is not a status it may return"
+        assert status in allowed, (f"{function} in state {mode} returned {STATUS_NAMES[status]}, "
+                                   f"expected one of {[STATUS_NAMES[s] for s in allowed]}")
+        if status == ERROR:
+            instance.snapshot.mode = ERROR_STATE
+
+    def checked(self, instance: Instance, function: str, allowed: set[int], *args) -> int:
+        status = self.call(instance, function, *args)
+        self.expect(instance, function, status, allowed)
+        return status
+
+    def pick(self, slot_index: int) -> Instance | None:
+        return self.instances[slot_index]
+
+    def null_instance(self, function: str, *args) -> None:
+        """Every function given no instance returns fmi3Error and touches nothing."""
+        assert self.call(None, function, *args) == ERROR
+
+    # -- instantiate and free --------------------------------------------------------------------
+
+    @initialize(logging_on=st.booleans())
+    def first_instance(self, logging_on):
+        self.instantiate(0, b"plant", self.first_model_exchange, "good", True, logging_on,
+                         False, False, 0)
+
+    @arguments(slot_index=slot,
+               name=st.sampled_from((b"plant",) * 3 + (b"", None, b"%s%n", b"x" * 5000)),
+               # (None: scheduled execution)
+               model_exchange=st.sampled_from((False, True, False, True, None)),
+               token=st.sampled_from(("good",) * 5 + ("wrong", "null", "prefix")),
+               has_logger=st.sampled_from((True, True, True, False)), logging_on=st.booleans(),
+               event_mode_used=st.sampled_from((False, False, False, True)),
+               early_return_allowed=st.booleans(),
+               required_intermediate=st.sampled_from((0, 0, 0, 1)))
+    def instantiate(self, slot_index, name, model_exchange, token, has_logger, logging_on,
+                    event_mode_used, early_return_allowed, required_intermediate):
+        """(intermediateUpdate is NULL: the FMU provides no intermediate update yet; a rule that
+        passes a callback, cast to a pointer, setting the inputs U and F_d, comes with it)"""
+        if self.instances[slot_index] is not None:
+            return
+        logger = Logger()
+        self.loggers.append(logger)
+        token_text = {"good": self.token, "wrong": b"{00000000-0000-0000-0000-000000000000}",
+                      "null": None, "prefix": self.token[:-1]}[token]
+        callback = logger.callback if has_logger else LOG()
+        if model_exchange is None:   # (no ScheduledExecution interface: never an instance)
+            function = "fmi3InstantiateScheduledExecution"
+            handle = self.lib.fmi3InstantiateScheduledExecution(
+                name, token_text, None, False, logging_on, ENVIRONMENT, callback, None, None, None)
+        elif model_exchange:
+            function = "fmi3InstantiateModelExchange"
+            handle = self.lib.fmi3InstantiateModelExchange(name, token_text, None, False,
+                                                           logging_on, ENVIRONMENT, callback)
+        else:
+            function = "fmi3InstantiateCoSimulation"
+            required = (c_uint32 * 1)(VR["y"])
+            handle = self.lib.fmi3InstantiateCoSimulation(
+                name, token_text, None, False, logging_on, event_mode_used, early_return_allowed,
+                required, required_intermediate, ENVIRONMENT, callback, None)
+        self.stats.record(function, None, "NULL" if handle is None else "instance")
+        valid = name is not None and token == "good" and model_exchange is not None and (
+            model_exchange or (not event_mode_used and not required_intermediate))
+        assert (handle is not None) == valid, \
+            f"{function} {name!r} {token} event mode {event_mode_used} {required_intermediate}"
+        assert logger.environments <= {ENVIRONMENT}, "logged with another instanceEnvironment"
+        if not valid:   # (no instance to have categories: the error goes to the logger)
+            if has_logger:
+                assert [(m.status, m.category) for m in logger.messages] == \
+                    [(ERROR, "logStatusError")], f"{function} refused: {logger.messages}"
+            return
+        assert not logger.messages, f"{function} logged although all was well"
+        self.instances[slot_index] = Instance(handle, logger, model_exchange, has_logger,
+                                              logging_on=logging_on and has_logger)
+
+    @arguments(slot_index=slot)
+    def free_instance(self, slot_index):
+        instance = self.pick(slot_index)
+        self.call(instance, "fmi3FreeInstance")   # (NULL: a no-op)
+        if instance is None:
+            return
+        self.instances[slot_index] = None
+        assert instance.logger.environments <= {ENVIRONMENT}, \
+            "logged with another instanceEnvironment"
+
+    def teardown(self):
+        for index in range(SLOTS):
+            self.free_instance(index)
+
+    # -- initialization, termination, reset ------------------------------------------------------
+
+    @arguments(slot_index=slot, tolerance_defined=st.booleans(),
+               tolerance=st.sampled_from((1e-6, 1e-8, 0.0, -1.0, math.nan, math.inf)),
+               start=st.sampled_from((0.0, 0.0, 1.5, -2.0, 1e9, math.nan, math.inf)),
+               stop_defined=st.booleans(),
+               stop=st.sampled_from((10.0, 0.0, -5.0, 1e300, math.nan)))
+    def enter_initialization(self, slot_index, tolerance_defined, tolerance, start, stop_defined,
+                             stop):
+        instance = self.pick(slot_index)
+        args = (tolerance_defined, tolerance, start, stop_defined, stop)
+        if instance is None:
+            return self.null_instance("fmi3EnterInitializationMode", *args)
+        valid = (math.isfinite(start) and (not tolerance_defined or (
+            tolerance > 0 and math.isfinite(tolerance))) and (not stop_defined or stop >= start))
+        if self.checked(instance, "fmi3EnterInitializationMode", {OK} if valid else {ERROR},
+                        *args) == OK:
+            instance.snapshot.mode, instance.snapshot.time = INITIALIZATION, start
+
+    @arguments(slot_index=slot)
+    def exit_initialization(self, slot_index):
+        instance = self.pick(slot_index)
+        if instance is None:
+            return self.null_instance("fmi3ExitInitializationMode")
+        valid = parameters_valid(instance.snapshot.values)
+        if self.checked(instance, "fmi3ExitInitializationMode",
+                        {OK, WARNING} if valid else {ERROR}) != ERROR:
+            instance.snapshot.mode = EVENT if instance.model_exchange else STEP
+
+    def simple_call(self, slot_index: int, function: str, allowed: set[int]) -> int | None:
+        instance = self.pick(slot_index)
+        if instance is None:
+            return self.null_instance(function)
+        return self.checked(instance, function, allowed)
+
+    @arguments(slot_index=slot)
+    def terminate(self, slot_index):
+        if self.simple_call(slot_index, "fmi3Terminate", {OK}) == OK:
+            self.pick(slot_index).snapshot.mode = TERMINATED
+
+    @arguments(slot_index=slot)
+    def reset(self, slot_index):
+        if self.simple_call(slot_index, "fmi3Reset", {OK}) == OK:
+            self.pick(slot_index).snapshot = fresh_snapshot()
+
+    @arguments(slot_index=slot, logging_on=st.booleans(), categories=category_lists,
+               null_array=st.booleans())
+    def set_debug_logging(self, slot_index, logging_on, categories, null_array):
+        instance = self.pick(slot_index)
+        null_array = null_array and bool(categories)
+        array = None if null_array else (c_char_p * max(1, len(categories)))(
+            *[None if c is None else c.encode() for c in categories])
+        args = (logging_on, len(categories), array)
+        if instance is None:
+            return self.null_instance("fmi3SetDebugLogging", *args)
+        if not null_array:   # (the new settings apply before the warning about unknown ones)
+            instance.logging_on = logging_on and instance.has_logger
+            instance.categories = set(CATEGORIES) if not categories else \
+                {c for c in categories if c in CATEGORIES}
+        unknown = any(c not in CATEGORIES for c in categories)
+        self.checked(instance, "fmi3SetDebugLogging",
+                     {ERROR} if null_array else {WARNING} if unknown else {OK}, *args)
+
+    @arguments(slot_index=slot)
+    def not_offered(self, slot_index):
+        """What the model description declares not offered: fmi3Error in every state (each
+        function in turn)."""
+        for function in sorted(NOT_OFFERED):
+            instance = self.pick(slot_index)
+            args = [0.0 if t is c_double else 0 if t in (c_uint32, ctypes.c_size_t) else None
+                    for t in SIGNATURES[function][1][1:]]
+            if instance is None:
+                self.null_instance(function, *args)
+            else:
+                self.checked(instance, function, {ERROR}, *args)
+
+    @arguments()
+    def version(self):
+        self.stats.record("fmi3GetVersion", None, None)
+        assert self.lib.fmi3GetVersion() == b"3.0"
+
+
+@pytest.fixture(scope="module")
+def fmi3_library():
+    """The FMI 3.0 library (HYDROCYL_FUZZ_FMU3: another build, as in tests/fmu/test_fmu3.py), its
+    instantiation token and the FMU's path; the description must declare what the model
+    assumes."""
+    fmu = Path(os.environ.get("HYDROCYL_FUZZ_FMU3") or fmu3_path())
+    description = read_model_description(str(fmu))
+    assert not [v for v in description.modelVariables if v.causality == "structuralParameter"], \
+        "structural parameters: the model has no Configuration Mode"
+    assert not description.coSimulation.hasEventMode, "the model has no co-simulation Event Mode"
+    assert description.numberOfEventIndicators == N_INDICATORS
+    yield load_fmi3_library(fmu), description.guid, fmu

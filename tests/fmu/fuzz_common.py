@@ -1,0 +1,273 @@
+"""What the FMI 2.0 and FMI 3.0 call-sequence fuzzes share (fmi2_state_machine.py,
+fmi3_state_machine.py): the fixed budget and Hypothesis settings, the run's statistics and call
+digest, the summary, the check of log messages, the plant's variables as the models see them,
+the strategies of values, step sizes, log categories and damaged serialized states.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+from hypothesis.internal.conjecture import providers
+from hypothesis.internal.constants_ast import Constants
+
+from hydrocyl.fmu.build import LOG_CATEGORIES, value_references
+from hydrocyl.models.parameters import check_parameters, plant_variables, relations
+
+# fmi2Status and fmi3Status have the same values
+OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
+STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+CATEGORY_STATUS = {"logEvents": OK, "logStatusWarning": WARNING, "logStatusDiscard": DISCARD,
+                   "logStatusError": ERROR, "logStatusFatal": FATAL,
+                   "logStatusPending": PENDING}
+CATEGORIES = tuple(name for name, _ in LOG_CATEGORIES)
+
+
+
+def sequences(default: int) -> int:
+    """The budget: HYDROCYL_FUZZ_SEQUENCES sequences, else the fuzz's default."""
+    return int(os.environ.get("HYDROCYL_FUZZ_SEQUENCES", default))
+
+
+SEQUENCES = sequences(300)   # (the FMI 2.0 fuzz's)
+STEPS = int(os.environ.get("HYDROCYL_FUZZ_STEPS", "40"))
+
+# ---- the plant's variables as the models see them -------------------------------------------
+
+VARIABLES = plant_variables()
+VR = value_references()
+NAME_OF = {vr: name for name, vr in VR.items()}
+SETTABLE = {v.name: v.start for v in VARIABLES if v.causality != "output"}
+PARAMETERS = {v.name for v in VARIABLES if v.causality == "parameter"}
+STATE_OUTPUTS = ("y", "v", "p_A", "p_B", "z")   # the integrator's states: always finite
+
+
+@dataclass
+class Snapshot:
+    """What an FMU state holds, as a model sees it."""
+    mode: str
+    time: float
+    values: dict[str, float]
+
+    def copy(self) -> "Snapshot":
+        return Snapshot(self.mode, self.time, dict(self.values))
+
+
+def parameters_valid(values: dict[str, float]) -> bool:
+    """What exiting initialization mode demands: the checks and relations of models/plant.toml, as
+    the Python side checks them, and the relations of the start values, which only the FMU
+    checks."""
+    parameters = {name: values[name] for name in PARAMETERS}
+    try:
+        check_parameters(parameters)
+    except ValueError:
+        return False
+    return all(relation.holds(parameters) for relation in relations() if relation.start)
+
+
+# ---- statistics, summary, log messages -------------------------------------------------------
+
+class Statistics:
+    """What a run of sequences did: calls counted by status, function, outcome ("function
+    status") and the model's state at the call, and a digest of every call in order (function,
+    state, result; no addresses), which is the same whenever the same sequences are run."""
+
+    def __init__(self):
+        self.sequences = 0
+        self.calls = 0
+        self.statuses: Counter[str] = Counter()
+        self.functions: Counter[str] = Counter()
+        self.outcomes: Counter[str] = Counter()
+        self.states_seen: Counter[str] = Counter()
+        self.digest = hashlib.sha256()
+
+    def record(self, function: str, mode: str | None, result: str | None) -> None:
+        """One call: mode None when no instance was given, result None when there is none."""
+        self.calls += 1
+        self.functions[function] += 1
+        if mode is not None:
+            self.states_seen[mode] += 1
+        if result is not None:
+            self.outcomes[f"{function} {result}"] += 1
+        self.digest.update(f"{function} {mode} {result};".encode())
+
+
+def summary_of(stats: Statistics, *, fmu: Path, all_states, functions,
+               violation: str | None) -> dict:
+    """The run's counts; violation: the first failed check, None if none."""
+    return {
+        "fmu": str(fmu),
+        "sequences": stats.sequences,
+        "calls": stats.calls,
+        "max_calls_per_sequence": STEPS,
+        "statuses": dict(stats.statuses),
+        "calls_per_state": dict(stats.states_seen),
+        "states_not_reached": sorted(set(all_states) - set(stats.states_seen)),
+        "functions_not_called": sorted(set(functions) - set(stats.functions)),
+        "outcomes": dict(sorted(stats.outcomes.items())),
+        "call_digest": stats.digest.hexdigest(),
+        "violation": violation,
+    }
+
+
+def write_summary(summary: dict, path: Path, title: str, key: str | None = None) -> None:
+    """The summary to path (JSON; with a key: as that entry of the file's object, the others
+    kept) and a line of it to stdout."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if key is not None:
+        summary = {**(json.loads(path.read_text()) if path.exists() else {}), key: summary}
+    path.write_text(json.dumps(summary, indent=2) + "\n")
+    summary = summary if key is None else summary[key]
+    print(f"\n{title}: {summary['sequences']} sequences, {summary['calls']} calls, statuses "
+          f"{summary['statuses']}, calls per state {summary['calls_per_state']}, states not "
+          f"reached {summary['states_not_reached']}, functions not called "
+          f"{summary['functions_not_called']}, call digest {summary['call_digest'][:16]}, "
+          f"{summary['violation'] or 'no violation'} ({path})")
+
+
+def violation_of(error: Exception) -> str:
+    """The first line of a failed check, for the summary."""
+    return f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}"
+
+
+def check_log(messages, enabled, function: str, status: int | None, *,
+              printf_format: bool) -> None:
+    """Messages of one call: in known categories that are enabled, with the category's status
+    (logAll: any), safe as a printf format if the standard makes them one (FMI 2.0; FMI 3.0's
+    are plain text); a call that returned Error, Warning or Discard must have said why, in the
+    category of that status, when it is enabled."""
+    for m in messages:
+        assert m.category in CATEGORIES, f"{function} logged in unknown category {m}"
+        assert enabled(m.category), f"{function} logged in disabled category {m}"
+        if m.category != "logAll":
+            assert m.status == CATEGORY_STATUS[m.category], f"{function}: {m}"
+        if printf_format:   # a logger may pass the message to printf: only escaped '%' in it
+            assert "%" not in m.text.replace("%%", ""), f"{function}: message is no safe " \
+                f"printf format: {m.text!r}"
+    for code, category in ((ERROR, "logStatusError"), (WARNING, "logStatusWarning"),
+                           (DISCARD, "logStatusDiscard")):
+        if status == code and enabled(category):
+            assert any(m.status == code for m in messages), \
+                f"{function} returned {STATUS_NAMES[code]} without a message"
+
+
+# ---- strategies ------------------------------------------------------------------------------
+
+SLOTS = 2
+slot = st.sampled_from((0, 0, 0, 1))   # mostly the first instance, sometimes a second
+ODD_REALS = (math.nan, math.inf, -math.inf, 1e300, -1e300, 1e-300, 5e-324, 0.0, -1.0)
+
+
+def value_for(name: str):
+    start = SETTABLE[name]
+    scale = abs(start) if start else 1.0
+    sensible = st.floats(0.5, 2.0).map(lambda f: start * f if start else f - 1.0)
+    if name == "U":
+        sensible = st.floats(-1.5, 1.5)
+    elif name == "F_d":
+        sensible = st.floats(-3e4, 3e4)
+    return st.one_of(sensible, sensible, sensible, sensible, st.sampled_from(ODD_REALS),
+                     st.sampled_from((scale * 1e6, -scale)))
+
+
+def start_values(parameters: dict[str, float]) -> dict[str, float]:
+    """Start values from factors on the defaults (start_parameters), y_start kept in the
+    stroke."""
+    values = {name: SETTABLE[name] * factor if SETTABLE[name] else factor - 1.0
+              for name, factor in parameters.items()}
+    values["y_start"] = min(max(values.get("y_start", SETTABLE["y_start"]), 0.0),
+                            values.get("H", SETTABLE["H"]))
+    return values
+
+
+settable_names = st.sampled_from(sorted(SETTABLE))
+step_sizes = st.sampled_from((1e-3, 1e-3, 1e-3, 1e-2, 1e-2, 0.1, 1e-7, 1.0, 10.0, 0.0, -1e-3,
+                              1e-300, 5e-324, 1e300, math.nan, math.inf, -math.inf))
+point_offsets = st.sampled_from(("match", "match", "match", "rounding", "ahead", "behind", "nan",
+                                 "inf"))
+category_lists = st.lists(st.sampled_from(CATEGORIES + ("logFoo", "", "%s%s%s%n", "100%", None)),
+                          max_size=4)
+start_parameters = st.dictionaries(settable_names, st.floats(0.8, 1.25), max_size=3)
+step_counts = st.integers(1, 20)
+valve_signals = st.floats(-1.0, 1.0)
+forces = st.sampled_from((0.0, 0.0, 500.0, -2e4, 1e12, 1e300))   # N
+then_actions = st.sampled_from(("continue", "continue", "terminate"))
+serial_sizes = st.sampled_from(("exact", "exact", "exact", "short", "long", "zero"))
+damages = st.sampled_from(("none", "none", "none", "truncate", "extend", "flip", "random", "empty",
+                           "null"))
+state_refs = st.sampled_from(("null", "own", "own", "own", "freed", "foreign", "magic",
+                              "other_instance"))
+
+
+def communication_point(offset: str, time: float) -> float:
+    """The currentCommunicationPoint a master passes for the FMU's time (point_offsets)."""
+    return {"match": time, "rounding": time + 1e-12 * max(1.0, abs(time)),
+            "ahead": time + 1e-3, "behind": time - 1.0, "nan": math.nan, "inf": math.inf}[offset]
+
+
+def step_valid(point: float, h: float, time: float) -> bool:
+    """A step the FMU must take: finite, positive, from its time (the master's clock may differ
+    from the FMU's by rounding)."""
+    return (math.isfinite(point) and math.isfinite(h) and h > 0
+            and abs(point - time) <= 1e-9 * max(1.0, abs(time)))
+
+
+def damaged(data: bytes, damage: str, position: int) -> tuple[bytes, bool]:
+    """The serialized state after damage (damages; "null" passes no buffer and leaves the bytes
+    as they are), and whether it is still intact."""
+    if damage == "truncate":
+        return data[:position % max(1, len(data))], False
+    if damage == "extend":
+        return data + b"\0" * (1 + position % 16), False
+    if damage == "flip":
+        i = position % len(data)
+        return data[:i] + bytes([data[i] ^ (1 << position % 8)]) + data[i + 1:], False
+    if damage == "random":
+        return bytes((position * 7919 + 13 * i) % 251 for i in range(len(data))), False
+    if damage == "empty":
+        return b"", False
+    return data, True
+
+
+def arguments(**strategies):
+    """The strategies of a call's arguments, for a rule that runs one of several calls."""
+    def attach(method):
+        method.strategies = strategies
+        return method
+    return attach
+
+
+def run_one_of(data, methods) -> None:
+    """Draw one of the methods (made with arguments) and its arguments, and call it."""
+    method = data.draw(st.sampled_from(methods), label="call")
+    method(**{name: data.draw(strategy, label=name)
+              for name, strategy in method.strategies.items()})
+
+
+# The same sequences in every run, whatever profile is loaded: the seed comes from the test's code
+# (derandomize), nothing is replayed from an earlier run (database=None).
+FUZZ_SETTINGS = settings(
+    parent=settings.get_profile("default"), max_examples=SEQUENCES, stateful_step_count=STEPS,
+    derandomize=True, database=None, deadline=None, suppress_health_check=list(HealthCheck),
+    print_blob=True)
+
+
+@pytest.fixture
+def without_local_constants(monkeypatch):
+    """Hypothesis (6.131.1 on) now and then draws, instead of a random value, a literal from the
+    source of any project module loaded in the process, so the sequences would change with the
+    modules that earlier tests imported. It has no setting for that: the fuzz gives it no such
+    literals (its own fixed list of edge values stays). The name is Hypothesis' internal one, for
+    the version the lock pins; tests/fmu/test_fmu_fuzz_determinism.py checks the effect."""
+    monkeypatch.setattr(providers, "_get_local_constants", Constants)
+    providers.CONSTANTS_CACHE.cache.clear()   # (the constants allowed per draw, with the old set)
+    yield
+    providers.CONSTANTS_CACHE.cache.clear()
