@@ -187,11 +187,13 @@ class Fmi3AllCalls(FmuStateCalls):
     @rule(slot_index=slot, steps=step_counts, u=valve_signals, force=forces, then=then_actions)
     def run_steps(self, slot_index, steps, u, force, then):
         """A stretch of ordinary 1 ms steps with constant inputs (a force too large for the model
-        makes the solver give up: fmi3Discard), then maybe terminate."""
+        makes the solver give up: fmi3Discard), then maybe terminate; out of Step Mode, the first
+        step is refused."""
         instance = self.pick(slot_index)
-        if instance is None or instance.snapshot.mode != STEP:
+        if instance is None:
             return
-        if self.set_float64_values(instance, ["U", "F_d"], [u, force]) != OK:
+        if instance.snapshot.mode == STEP and \
+                self.set_float64_values(instance, ["U", "F_d"], [u, force]) != OK:
             return
         for _ in range(steps):
             self.do_step(slot_index, "match", 1e-3, True)
@@ -311,11 +313,13 @@ class Fmi3AllCalls(FmuStateCalls):
     def integrate(self, slot_index, steps, u, force, h, event, then):
         """What a model exchange importer does: from Event Mode into Continuous-Time Mode, steps
         of explicit Euler (states, derivatives, time, states, completed step; a step whose
-        derivatives are discarded ends the stretch), maybe an event, maybe terminate."""
+        derivatives are discarded ends the stretch), maybe an event, maybe terminate; out of
+        these modes, entering Continuous-Time Mode is refused."""
         instance = self.pick(slot_index)
-        if instance is None or not instance.model_exchange or \
-                instance.snapshot.mode not in (EVENT, CONTINUOUS_TIME):
+        if instance is None or not instance.model_exchange:
             return
+        if instance.snapshot.mode not in (EVENT, CONTINUOUS_TIME):
+            return self.mode_change(slot_index, "fmi3EnterContinuousTimeMode")
         if instance.snapshot.mode == EVENT:
             self.update_discrete_states(slot_index)
             self.mode_change(slot_index, "fmi3EnterContinuousTimeMode")
