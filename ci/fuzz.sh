@@ -36,7 +36,7 @@ HYDROCYL_FUZZ_SUMMARY=build/fmu-fuzz-summary.json \
     .venv/bin/python -m pytest tests/fmu/test_fmu_fuzz.py tests/fmu/test_fmu_fuzz_me.py -q -s \
     -p no:cacheprovider -p no:randomly
 echo "== FMI 3.0 call-sequence fuzz of the ASan+UBSan build: $sequences3 sequences per interface," \
-    "and the fixed sequences of tests/fmu/test_fmu3.py"
+    "the fixed sequences of tests/fmu/test_fmu3.py and the intermediate update's tests"
 # (detect_leaks=0 as above; the FMI 3.0 FMU mallocs without callbacks: ci/memcheck.sh checks
 # it for leaks)
 LD_PRELOAD="${preload# }" \
@@ -46,4 +46,6 @@ HYDROCYL_FUZZ_FMU3=build/sanitize/fmi3/HydraulicCylinderLuGre.fmu \
 HYDROCYL_FUZZ_SEQUENCES="$sequences3" \
 HYDROCYL_FUZZ3_SUMMARY=build/fmu3-fuzz-summary.json \
     .venv/bin/python -m pytest tests/fmu/test_fmu3_fuzz.py tests/fmu/test_fmu3.py \
-    -k "test_random_fmi3_call_sequences or test_sequence_" -q -s -p no:cacheprovider -p no:randomly
+    tests/fmu/test_fmu3_intermediate_update.py \
+    -k "test_random_fmi3_call_sequences or test_sequence_ or intermediate" -q -s \
+    -p no:cacheprovider -p no:randomly
