@@ -13,11 +13,11 @@ from hypothesis.stateful import rule
 from fmi3_fmu_states import FmuStateCalls
 from fmi3_library import OTHER_TYPES
 from fmi3_state_machine import (CONTINUOUS_TIME, EVENT, INDICATOR_VRS, INITIALIZATION,
-                                INSTANTIATED, KNOWN_VRS, N_INDICATORS, N_STATES, STEP, TIME_VR,
-                                any_vr)
-from fuzz_common import (DISCARD, ERROR, NAME_OF, OK, PARAMETERS, SETTABLE, STATE_OUTPUTS, VR,
-                         WARNING, Statistics, arguments, communication_point, forces,
-                         point_offsets, run_one_of, slot, start_parameters, start_values,
+                                INSTANTIATED, INTERMEDIATE_INPUTS, KNOWN_VRS, N_INDICATORS,
+                                N_STATES, STEP, TIME_VR, any_vr)
+from fuzz_common import (DISCARD, ERROR, NAME_OF, OK, PARAMETERS, SETTABLE, STATE_OUTPUTS,
+                         STATUS_NAMES, VR, WARNING, Statistics, arguments, communication_point,
+                         forces, point_offsets, run_one_of, slot, start_parameters, start_values,
                          step_counts, step_sizes, step_valid, then_actions, valve_signals,
                          value_for)
 
@@ -172,10 +172,20 @@ class Fmi3AllCalls(FmuStateCalls):
         if instance is None:
             return self.null_instance("fmi3DoStep", point, h, no_set_prior, *outs)
         valid = step_valid(point, h, time) and null_out is None
-        status = self.checked(instance, "fmi3DoStep", {OK, WARNING, DISCARD} if valid else {ERROR},
+        importer = instance.intermediate
+        refused_inside = importer is not None and importer.kind != "set"
+        calls, stepping = importer.calls if importer else 0, instance.snapshot.mode == STEP
+        status = self.checked(instance, "fmi3DoStep",
+                              {OK, WARNING, DISCARD} if valid and not refused_inside else {ERROR},
                               point, h, no_set_prior, *outs)
+        if importer is not None and stepping and valid:
+            assert importer.calls > calls, "doStep did not call the intermediateUpdate callback"
+            self.stats.outcomes[f"fmi3DoStep with intermediate update {importer.kind} "
+                                f"{STATUS_NAMES[status]}"] += 1
         if status == ERROR:
             return
+        if importer is not None:   # (the values the callback set last remain)
+            instance.snapshot.values.update(zip(("U", "F_d"), INTERMEDIATE_INPUTS))
         assert not any(f.value for f in flags), \
             "doStep asked for event handling or to terminate, or returned early"
         if status == DISCARD:

@@ -1,13 +1,15 @@
 """The FMI 3.0 FMU's bare library through ctypes, for tests/fmu/test_fmu3.py and the FMI 3.0
 fuzz (fmi3_state_machine.py): the FMU as the build makes it, every function it exports with its
-ctypes signature, the log callback's type."""
+ctypes signature, the callbacks' types, and an importer's intermediateUpdate callback."""
 from __future__ import annotations
 
 import ctypes
+import math
 import shutil
 import tempfile
 import zipfile
-from ctypes import CFUNCTYPE, c_bool, c_char_p, c_double, c_int, c_size_t, c_uint32, c_void_p
+from ctypes import (CFUNCTYPE, POINTER, c_bool, c_char_p, c_double, c_int, c_size_t, c_uint32,
+                    c_void_p)
 from functools import cache
 from pathlib import Path
 
@@ -15,6 +17,9 @@ from hydrocyl.fmu.fmi3 import DEFAULT_FMU3, PLATFORM, build_fmu3
 from hydrocyl.paths import MODEL_NAME
 
 LOG = CFUNCTYPE(None, c_void_p, c_int, c_char_p, c_char_p)   # fmi3LogMessageCallback
+# fmi3IntermediateUpdateCallback
+INTERMEDIATE_UPDATE = CFUNCTYPE(None, c_void_p, c_double, c_bool, c_bool, c_bool, c_bool,
+                                POINTER(c_bool), POINTER(c_double))
 _P, _B, _N, _VR = c_void_p, c_bool, c_size_t, c_uint32
 OTHER_TYPES = ("Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64",
                "UInt64", "Boolean", "String")
@@ -41,7 +46,7 @@ SIGNATURES = {
     "fmi3InstantiateModelExchange": (_P, [c_char_p, c_char_p, c_char_p, _B, _B, _P, LOG]),
     # (intermediateUpdate: a pointer, NULL or a callback cast to it)
     "fmi3InstantiateCoSimulation": (_P, [c_char_p, c_char_p, c_char_p, _B, _B, _B, _B, _P, _N,
-                                         _P, LOG, _P]),
+                                         _P, LOG, INTERMEDIATE_UPDATE]),
     "fmi3InstantiateScheduledExecution": (_P, [c_char_p, c_char_p, c_char_p, _B, _B, _P, LOG,
                                                _P, _P, _P]),
     "fmi3FreeInstance": (None, [_P]),
@@ -95,3 +100,31 @@ def load_fmi3_library(fmu: Path) -> ctypes.CDLL:
         function = getattr(loaded, name)
         function.restype, function.argtypes = restype, argtypes
     return loaded
+
+
+class IntermediateImporter:
+    """An importer's intermediateUpdate callback that does one thing at every call: "set" sets
+    the inputs to ``inputs`` (value reference -> value); the other kinds make a call the FMU must
+    refuse in Intermediate Update Mode: "nan" an input that is not finite, "parameter" a
+    parameter (not among the requiredIntermediateVariables), "get" fmi3GetFloat64. ``handle``
+    is set once the instance exists; ``calls`` counts the callbacks."""
+
+    KINDS = ("set", "nan", "parameter", "get")
+
+    def __init__(self, lib: ctypes.CDLL, kind: str, inputs: dict[int, float], parameter: int):
+        self.lib, self.kind, self.inputs, self.parameter = lib, kind, inputs, parameter
+        self.handle = None
+        self.calls = 0
+        self.callback = INTERMEDIATE_UPDATE(self._update)
+
+    def _update(self, environment, time, set_requested, get_allowed, step_finished,
+                can_return_early, early_return_requested, early_return_time):
+        self.calls += 1
+        vrs = {"parameter": [self.parameter]}.get(self.kind, list(self.inputs))
+        values = {"nan": [math.nan] * len(vrs), "parameter": [1.0]}.get(
+            self.kind, list(self.inputs.values()))
+        refs, numbers = (c_uint32 * len(vrs))(*vrs), (c_double * len(vrs))(*values)
+        if self.kind == "get":
+            self.lib.fmi3GetFloat64(self.handle, refs, len(vrs), numbers, len(vrs))
+        else:
+            self.lib.fmi3SetFloat64(self.handle, refs, len(vrs), numbers, len(vrs))

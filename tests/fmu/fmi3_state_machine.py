@@ -4,8 +4,12 @@ FMU's FMI 3.0 C API, for the random call sequences of tests/fmu/test_fmu3_fuzz.p
 
 The FMU's model description decides which states exist (checked by the fixture): no structural
 parameters, so no Configuration Mode; co-simulation with hasEventMode = false, so no Event Mode in
-co-simulation and exitInitializationMode goes to Step Mode; doStep is synchronous and without
-intermediate update. Every checked call must return a status the standard allows in the model's
+co-simulation and exitInitializationMode goes to Step Mode; doStep is synchronous. A
+co-simulation instance may have the intermediate update (fmi3_library.IntermediateImporter: a
+callback that sets the inputs, or makes a call the FMU must refuse there, which fails the step
+with fmi3Error); half the co-simulation runs' first instances have it (the summary's outcomes
+count the steps through it by kind; the refused calls are reached for certain by the fixed
+tests of tests/fmu/test_fmu3_intermediate_update.py). Every checked call must return a status the standard allows in the model's
 state for those arguments (not allowed there, or bad arguments: fmi3Error, which puts the instance
 into the error state; never fmi3Fatal), and nothing may crash. Log messages must come only through
 enabled categories with the category's status. FMI 3.0 has no memory callbacks: the FMU
@@ -30,7 +34,8 @@ from fmpy import read_model_description
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize
 
-from fmi3_library import LOG, NOT_OFFERED, OTHER_TYPES, SIGNATURES, fmu3_path, load_fmi3_library
+from fmi3_library import (INTERMEDIATE_UPDATE, LOG, NOT_OFFERED, OTHER_TYPES, SIGNATURES,
+                          IntermediateImporter, fmu3_path, load_fmi3_library)
 from fuzz_common import (CATEGORIES, DISCARD, ERROR, OK, SETTABLE, SLOTS, STATE_OUTPUTS,
                          STATUS_NAMES, VR, WARNING, Snapshot, Statistics, arguments,
                          category_lists, check_log, parameters_valid, slot)
@@ -98,6 +103,7 @@ KNOWN_VRS = tuple(sorted(VR.values())) + (TIME_VR,) + INDICATOR_VRS
 UNKNOWN_VRS = tuple(sorted({max(KNOWN_VRS) + 1, 999, 2000, 2**31, 2**32 - 1} - set(KNOWN_VRS)))
 any_vr = st.one_of(st.sampled_from(KNOWN_VRS), st.sampled_from(UNKNOWN_VRS))
 ENVIRONMENT = 0x5EED   # the instanceEnvironment passed: the logger must get it back
+INTERMEDIATE_INPUTS = (0.25, 150.0)   # U (1) and F_d (N) an intermediate update sets
 
 
 def fresh_snapshot() -> Snapshot:
@@ -134,6 +140,8 @@ class Instance:
     snapshot: Snapshot = field(default_factory=fresh_snapshot)
     logging_on: bool = False
     categories: set[str] = field(default_factory=lambda: set(CATEGORIES))
+    # the importer's intermediateUpdate callback, when it gave one and required the inputs
+    intermediate: IntermediateImporter | None = None
     # live FMU states by address, in the order they were made: a state is chosen by its place
     # in this order, never by its address (the FMU mallocs them: a freed state's address may be
     # a new state's, so no freed one is passed again)
@@ -213,10 +221,14 @@ class Fmi3Calls(RuleBasedStateMachine):
 
     # -- instantiate and free --------------------------------------------------------------------
 
-    @initialize(logging_on=st.booleans())
-    def first_instance(self, logging_on):
+    # (a co-simulation run's first instance has the intermediate update in half its sequences:
+    # reached by construction, not left to the rare random instantiation that has it)
+    @initialize(logging_on=st.booleans(),
+                intermediate=st.sampled_from((None,) * 5 + ("set",) * 2
+                                             + IntermediateImporter.KINDS[1:]))
+    def first_instance(self, logging_on, intermediate):
         self.instantiate(0, b"plant", self.first_model_exchange, "good", True, logging_on,
-                         False, False, 0)
+                         False, False, "inputs" if intermediate else "none", intermediate)
 
     @arguments(slot_index=slot,
                name=st.sampled_from((b"plant",) * 3 + (b"", None, b"%s%n", b"x" * 5000)),
@@ -226,11 +238,13 @@ class Fmi3Calls(RuleBasedStateMachine):
                has_logger=st.sampled_from((True, True, True, False)), logging_on=st.booleans(),
                event_mode_used=st.sampled_from((False, False, False, True)),
                early_return_allowed=st.booleans(),
-               required_intermediate=st.sampled_from((0, 0, 0, 1)))
+               required=st.sampled_from(("none",) * 4 + ("output", "inputs", "inputs")),
+               intermediate=st.sampled_from((None, None) + IntermediateImporter.KINDS))
     def instantiate(self, slot_index, name, model_exchange, token, has_logger, logging_on,
-                    event_mode_used, early_return_allowed, required_intermediate):
-        """(intermediateUpdate is NULL: the FMU provides no intermediate update yet; a rule that
-        passes a callback, cast to a pointer, setting the inputs U and F_d, comes with it)"""
+                    event_mode_used, early_return_allowed, required, intermediate):
+        """required: the requiredIntermediateVariables (none, an output, the inputs U and F_d);
+        intermediate: what the intermediateUpdate callback does (IntermediateImporter.KINDS;
+        None: no callback). The FMU serves intermediate inputs only, through a callback."""
         if self.instances[slot_index] is not None:
             return
         logger = Logger()
@@ -248,15 +262,21 @@ class Fmi3Calls(RuleBasedStateMachine):
                                                            logging_on, ENVIRONMENT, callback)
         else:
             function = "fmi3InstantiateCoSimulation"
-            required = (c_uint32 * 1)(VR["y"])
+            names = {"none": [], "output": ["y"], "inputs": ["U", "F_d"]}[required]
+            importer = None if intermediate is None else IntermediateImporter(
+                self.lib, intermediate, {VR["U"]: INTERMEDIATE_INPUTS[0],
+                                         VR["F_d"]: INTERMEDIATE_INPUTS[1]}, VR["m"])
             handle = self.lib.fmi3InstantiateCoSimulation(
                 name, token_text, None, False, logging_on, event_mode_used, early_return_allowed,
-                required, required_intermediate, ENVIRONMENT, callback, None)
+                (c_uint32 * 2)(*[VR[n] for n in names]), len(names), ENVIRONMENT, callback,
+                importer.callback if importer else INTERMEDIATE_UPDATE())   # (NULL)
         self.stats.record(function, None, "NULL" if handle is None else "instance")
+        intermediate_valid = required == "none" or (required == "inputs"
+                                                    and intermediate is not None)
         valid = name is not None and token == "good" and model_exchange is not None and (
-            model_exchange or (not event_mode_used and not required_intermediate))
+            model_exchange or (not event_mode_used and intermediate_valid))
         assert (handle is not None) == valid, \
-            f"{function} {name!r} {token} event mode {event_mode_used} {required_intermediate}"
+            f"{function} {name!r} {token} event mode {event_mode_used} {required} {intermediate}"
         assert logger.environments <= {ENVIRONMENT}, "logged with another instanceEnvironment"
         if not valid:   # (no instance to have categories: the error goes to the logger)
             if has_logger:
@@ -266,6 +286,10 @@ class Fmi3Calls(RuleBasedStateMachine):
         assert not logger.messages, f"{function} logged although all was well"
         self.instances[slot_index] = Instance(handle, logger, model_exchange, has_logger,
                                               logging_on=logging_on and has_logger)
+        if not model_exchange and required == "inputs":
+            importer.handle = handle
+            self.loggers.append(importer)   # (kept alive, as the loggers)
+            self.instances[slot_index].intermediate = importer
 
     @arguments(slot_index=slot)
     def free_instance(self, slot_index):

@@ -28,7 +28,7 @@ from hydrocyl.fmu.fmi3 import (CROSS_PLATFORMS, DEFAULT_FMU3, PLATFORM,
 from hydrocyl.models.validation_cases import validation_cases
 from hydrocyl.paths import MODEL_NAME
 from hydrocyl.studies import validation
-from fmi3_library import LOG, fmu3_path, load_fmi3_library
+from fmi3_library import INTERMEDIATE_UPDATE, LOG, fmu3_path, load_fmi3_library
 from support import OUTPUTS, fmu_path, value_references
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
@@ -151,7 +151,7 @@ class Instance:
         else:
             self.handle = self.lib.fmi3InstantiateCoSimulation(
                 b"p", token, None, False, True, event_mode, False, None, 0, None, self._log,
-                None)
+                INTERMEDIATE_UPDATE())
 
     def __getattr__(self, name):
         function = getattr(self.lib, f"fmi3{name}")
