@@ -14,9 +14,12 @@ OUT ?= build
 CC = gcc
 CFLAGS = -std=c99 -shared -fPIC -O2 -Wall -Wextra -Wpedantic -Werror -fvisibility=hidden
 LDFLAGS = -Wl,-z,defs -static-libgcc -lm
-SOURCES = model.c variables.c solver.c rosenbrock.c cosimulation.c fmi2Functions.c
-SOURCES_FMI3 = model.c variables.c solver.c rosenbrock.c cosimulation.c fmi3Functions.c
-HEADERS = model.h model_interface.h solver.h rosenbrock.h cosimulation.h model_variables.h
+# the model and the generic code that both FMI layers share, then each layer
+SHARED_SOURCES = model.c variables.c solver.c rosenbrock.c cosimulation.c instance.c fmu_state.c
+SOURCES = $(SHARED_SOURCES) fmi2Functions.c
+SOURCES_FMI3 = $(SHARED_SOURCES) fmi3Functions.c
+HEADERS = model.h model_interface.h solver.h rosenbrock.h cosimulation.h instance.h \
+          fmu_state.h model_variables.h
 
 .PHONY: all clean
 all: $(OUT)/$(MODEL).so $(OUT)/fmi3/$(MODEL).so

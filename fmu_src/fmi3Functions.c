@@ -1,31 +1,23 @@
 /* FMI 3.0 API for model exchange and co-simulation, generic as the Reference FMUs'
- * src/fmi3Functions.c, over the same model interface (model_interface.h) and the same
- * co-simulation step (cosimulation.c) as fmi2Functions.c: instances (malloc'd: FMI 3.0 has no
- * memory callbacks), the state machine of the standard (section 4.1 and 3.1 of FMI 3.0),
- * fmi3GetFloat64/fmi3SetFloat64 for every variable (the model has Float64 variables only: the
- * other types know no value reference), fmi3DoStep with the embedded solver, the model exchange
- * calls (states, derivatives, event indicators, fmi3UpdateDiscreteStates applying the model's
- * state event), logging and FMU states with their serialization. Not offered (declared so in the
+ * src/fmi3Functions.c, over the same model interface (model_interface.h), co-simulation step
+ * (cosimulation.c), instance and logging (instance.c) and FMU states (fmu_state.c) as
+ * fmi2Functions.c. Its own: the state machine of the standard (section 4.1 and 3.1 of FMI 3.0) and
+ * its names, instances in calloc'd memory (FMI 3.0 has no memory callbacks), the logger's plain
+ * text, fmi3GetFloat64/fmi3SetFloat64 for every variable (the model has Float64 variables only:
+ * the other types know no value reference), fmi3DoStep with the embedded solver and intermediate
+ * update, the model exchange calls (states, derivatives, event indicators,
+ * fmi3UpdateDiscreteStates applying the model's state event). Not offered (declared so in the
  * model description): co-simulation's event mode, input interpolation, output derivatives,
  * directional and adjoint derivatives, clocks, scheduled execution. Every fmi3Error puts the
  * instance into the error state, from which only getting values (for diagnostics), restoring an
  * FMU state, fmi3Reset and fmi3FreeInstance are accepted. */
 #include <math.h>
-#include <stdarg.h>
-#include <stdint.h>
-#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "cosimulation.h"
 #include "fmi3Functions.h"
-
-#if defined(__GNUC__)
-#define PRINTF_LIKE(format_index, first_argument) \
-    __attribute__((format(printf, format_index, first_argument)))
-#else
-#define PRINTF_LIKE(format_index, first_argument)
-#endif
+#include "fmu_state.h"
+#include "instance.h"
 
 /* The independent variable time: FMI 3.0's convention of value reference 0, which the variable
    table never hands out (its value references start at 1). orchestrator/fmu/fmi3.py reads this
@@ -83,122 +75,49 @@ static const char *mode_name(int mode) {
     return "?";
 }
 
-#define CATEGORY_ENUM(name) CATEGORY_##name,
-typedef enum { LOG_CATEGORIES(CATEGORY_ENUM) N_CATEGORIES } LogCategory;
-#define CATEGORY_STRING(name) #name,
-static const char *const category_names[N_CATEGORIES] = { LOG_CATEGORIES(CATEGORY_STRING) };
-
-/* Everything an FMU state holds: values only, so that it is copied and serialized as it is. */
+/* The instance: instance.h's part, then FMI 3.0's own. */
 typedef struct {
-    int mode;
-    Simulation sim;
-    /* d/dt of each input at sim.time as the intermediate updates of the last step drew it
-       (INPUT_<name>; 0 without them): the outputs that are time derivatives include it */
-    double input_slopes[N_INPUTS];
-} SimulationState;
-
-/* An FMU state handed out by fmi3GetFMUState or fmi3DeserializeFMUState. The instance keeps a
-   list of its states: a pointer the importer passes in is used only if it is on that list, and
-   fmi3FreeInstance frees the states the importer did not free. */
-typedef struct StoredState {
-    struct StoredState *next;
-    SimulationState s;
-} StoredState;
-
-typedef struct {
-    fmi3LogMessageCallback log_message;
+    Instance base;
+    fmi3LogMessageCallback logger;
     fmi3InstanceEnvironment environment;
-    char *name;
-    int model_exchange;    /* instantiated for model exchange (else co-simulation) */
-    StoredState *states;   /* this instance's live FMU states */
-    int logging_on;
-    int category_on[N_CATEGORIES];
-    int warned;            /* a warning was logged during the current call */
     /* co-simulation with intermediate update: the importer's callback, and which inputs it
        sets there (its requiredIntermediateVariables) */
     fmi3IntermediateUpdateCallback intermediate_update;
     int intermediate_input[N_INPUTS];
     int n_intermediate_inputs;
-    SimulationState s;
-} Instance;
+    /* part of an FMU state (the base's layer_values): d/dt of each input at sim.time as the
+       intermediate updates of the last step drew it (INPUT_<name>; 0 without them), which the
+       outputs that are time derivatives include */
+    double input_slopes[N_INPUTS];
+} Fmi3Instance;
 
-static void set_defaults(SimulationState *s) {
-    memset(s, 0, sizeof *s);
-    s->mode = MODE_INSTANTIATED;
-    simulation_reset(&s->sim);
+static Fmi3Instance *own(Instance *inst) { return (Fmi3Instance *)inst; }
+
+/* (FMI 3.0's message is plain text, not a printf format as in 2.0) */
+static void deliver(Instance *inst, int status, const char *category, const char *message) {
+    own(inst)->logger(own(inst)->environment, (fmi3Status)status, category, message);
 }
 
-/* ---- logging ------------------------------------------------------------------------------- */
-
-static void log_va(Instance *inst, LogCategory category, fmi3Status status, const char *format,
-                   va_list args) {
-    char message[1024];
-    if (!inst->logging_on || !inst->category_on[category]) return;
-    /* (FMI 3.0's message is plain text, not a printf format as in 2.0) */
-    vsnprintf(message, sizeof message, format, args);
-    inst->log_message(inst->environment, status, category_names[category], message);
-}
-
-static void log_message(Instance *inst, LogCategory category, fmi3Status status,
-                        const char *format, ...) PRINTF_LIKE(4, 5);
-static void log_message(Instance *inst, LogCategory category, fmi3Status status,
-                        const char *format, ...) {
-    va_list args;
-    va_start(args, format);
-    log_va(inst, category, status, format, args);
-    va_end(args);
-}
-
-static fmi3Status fail(Instance *inst, const char *format, ...) PRINTF_LIKE(2, 3);
-static fmi3Status fail(Instance *inst, const char *format, ...) {
-    va_list args;
-    va_start(args, format);
-    log_va(inst, CATEGORY_logStatusError, fmi3Error, format, args);
-    va_end(args);
-    inst->s.mode = MODE_ERROR;
-    return fmi3Error;
-}
-
-static void warn_va(Instance *inst, const char *format, va_list args) {
-    log_va(inst, CATEGORY_logStatusWarning, fmi3Warning, format, args);
-    inst->warned = 1;
-}
-
-static fmi3Status warn(Instance *inst, const char *format, ...) PRINTF_LIKE(2, 3);
-static fmi3Status warn(Instance *inst, const char *format, ...) {
-    va_list args;
-    va_start(args, format);
-    warn_va(inst, format, args);
-    va_end(args);
-    return fmi3Warning;
-}
-
-/* The model's observer warns through this (context: the instance). */
-static void model_warning(void *context, const char *format, ...) {
-    va_list args;
-    va_start(args, format);
-    warn_va((Instance *)context, format, args);
-    va_end(args);
-}
-
-/* The instance if the call is allowed in its current state (else NULL, error logged). */
-static Instance *begin(fmi3Instance instance, int allowed_modes, const char *function) {
-    Instance *inst = (Instance *)instance;
-    if (!inst) return NULL;
-    inst->warned = 0;
-    if (!(inst->s.mode & allowed_modes)) {
-        fail(inst, "%s: not allowed in state %s", function, mode_name(inst->s.mode));
-        return NULL;
-    }
-    return inst;
-}
+static const InstanceVersion FMI3 = {
+    .deliver = deliver,
+    .mode_name = mode_name,
+    .status_ok = fmi3OK,
+    .status_warning = fmi3Warning,
+    .status_discard = fmi3Discard,
+    .status_error = fmi3Error,
+    .mode_instantiated = MODE_INSTANTIATED,
+    .mode_error = MODE_ERROR,
+    .model_exchange_modes = ME_MODES,
+    .co_simulation_modes = CS_MODES,
+    .log_all_enables_every_category = 0,
+    .state_argument = "FMUState",
+    .serial_magic = "fmi3FMU",
+    .foreign_state_note = "instantiationToken " MODEL_GUID,
+};
 
 #define BEGIN(allowed_modes, function) \
-    Instance *inst = begin(instance, allowed_modes, function); \
+    Instance *inst = instance_begin(instance, allowed_modes, function); \
     if (!inst) return fmi3Error
-
-#define REQUIRE_POINTER(pointer, function) \
-    if (!(pointer)) return fail(inst, "%s: argument %s is NULL", function, #pointer)
 
 /* One scalar value per value reference; the arrays may be NULL only when empty. */
 #define REQUIRE_ARRAYS(vr, nvr, values, nvalues, function) \
@@ -216,26 +135,18 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
                                const fmi3String categories[]) {
     fmi3Status status = fmi3OK;
     size_t i;
-    int j;
     BEGIN(ALL_MODES, "fmi3SetDebugLogging");
     if (nCategories > 0 && !categories)
         return fail(inst, "fmi3SetDebugLogging: categories is NULL for %lu categories",
                     (unsigned long)nCategories);
-    inst->logging_on = loggingOn && inst->log_message != NULL;
+    inst->logging_on = loggingOn && inst->has_logger;
     /* no categories: all of them */
-    for (j = 0; j < N_CATEGORIES; j++) inst->category_on[j] = nCategories == 0;
-    for (i = 0; i < nCategories; i++) {
-        int found = 0;
-        for (j = 0; j < N_CATEGORIES; j++) {
-            if (categories[i] && strcmp(categories[i], category_names[j]) == 0) {
-                inst->category_on[j] = 1;
-                found = 1;
-            }
-        }
-        if (!found)
-            status = warn(inst, "fmi3SetDebugLogging: unknown log category %s",
-                          categories[i] ? categories[i] : "NULL");
-    }
+    instance_switch_all_categories(inst, nCategories == 0);
+    /* name by name: the warning about an unknown name goes where the names before it say */
+    for (i = 0; i < nCategories; i++)
+        if (instance_switch_categories(inst, 1, &categories[i], 1, "fmi3SetDebugLogging")
+            != fmi3OK)
+            status = fmi3Warning;
     return status;
 }
 
@@ -243,7 +154,6 @@ static fmi3Instance instantiate(fmi3String instanceName, fmi3String instantiatio
                                 fmi3Boolean loggingOn, fmi3InstanceEnvironment environment,
                                 fmi3LogMessageCallback logMessage, int model_exchange) {
     Instance *inst;
-    int i;
     /* (no instance to log through yet: a bad call is reported to the logger directly) */
     if (!instanceName || !instantiationToken || strcmp(instantiationToken, MODEL_GUID) != 0) {
         if (logMessage)
@@ -252,20 +162,13 @@ static fmi3Instance instantiate(fmi3String instanceName, fmi3String instantiatio
                        "the binary's " MODEL_GUID);
         return NULL;
     }
-    inst = (Instance *)calloc(1, sizeof(Instance));
+    inst = instance_new(&FMI3, sizeof(Fmi3Instance), calloc, free, instanceName, model_exchange,
+                        logMessage != NULL, loggingOn);
     if (!inst) return NULL;
-    inst->name = (char *)malloc(strlen(instanceName) + 1);
-    if (!inst->name) {
-        free(inst);
-        return NULL;
-    }
-    strcpy(inst->name, instanceName);
-    inst->log_message = logMessage;
-    inst->environment = environment;
-    inst->model_exchange = model_exchange;
-    inst->logging_on = logMessage != NULL && loggingOn;
-    for (i = 0; i < N_CATEGORIES; i++) inst->category_on[i] = 1;
-    set_defaults(&inst->s);
+    own(inst)->logger = logMessage;
+    own(inst)->environment = environment;
+    inst->layer_values = own(inst)->input_slopes;
+    inst->n_layer_values = N_INPUTS;
     return inst;
 }
 
@@ -306,7 +209,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
     fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
     const char *problem = intermediate_variables_problem(
         requiredIntermediateVariables, nRequiredIntermediateVariables, intermediateUpdate);
-    Instance *inst;
+    Fmi3Instance *self;
     size_t i;
     (void)resourcePath, (void)visible, (void)earlyReturnAllowed;
     if (eventModeUsed) problem = "event mode is not supported (hasEventMode = false)";
@@ -315,14 +218,14 @@ fmi3Instance fmi3InstantiateCoSimulation(
             logMessage(instanceEnvironment, fmi3Error, "logStatusError", problem);
         return NULL;
     }
-    inst = (Instance *)instantiate(instanceName, instantiationToken, loggingOn,
-                                   instanceEnvironment, logMessage, 0);
-    if (!inst || nRequiredIntermediateVariables == 0) return inst;
-    inst->intermediate_update = intermediateUpdate;
+    self = (Fmi3Instance *)instantiate(instanceName, instantiationToken, loggingOn,
+                                       instanceEnvironment, logMessage, 0);
+    if (!self || nRequiredIntermediateVariables == 0) return self;
+    self->intermediate_update = intermediateUpdate;
     for (i = 0; i < nRequiredIntermediateVariables; i++)
-        inst->intermediate_input[input_index(requiredIntermediateVariables[i])] = 1;
-    for (i = 0; i < N_INPUTS; i++) inst->n_intermediate_inputs += inst->intermediate_input[i];
-    return inst;
+        self->intermediate_input[input_index(requiredIntermediateVariables[i])] = 1;
+    for (i = 0; i < N_INPUTS; i++) self->n_intermediate_inputs += self->intermediate_input[i];
+    return self;
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(
@@ -340,63 +243,39 @@ fmi3Instance fmi3InstantiateScheduledExecution(
 }
 
 void fmi3FreeInstance(fmi3Instance instance) {
-    Instance *inst = (Instance *)instance;
-    if (!inst) return;
-    while (inst->states) {
-        StoredState *next = inst->states->next;
-        free(inst->states);
-        inst->states = next;
-    }
-    free(inst->name);
-    free(inst);
+    if (instance) instance_free((Instance *)instance);
 }
 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined,
                                        fmi3Float64 tolerance, fmi3Float64 startTime,
                                        fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     BEGIN(MODE_INSTANTIATED, "fmi3EnterInitializationMode");
-    if (!isfinite(startTime))
-        return fail(inst, "fmi3EnterInitializationMode: startTime = %g is not finite", startTime);
-    if (toleranceDefined && !(tolerance > 0.0 && isfinite(tolerance)))
-        return fail(inst, "fmi3EnterInitializationMode: tolerance = %g must be positive and "
-                    "finite", tolerance);
-    if (stopTimeDefined && !(stopTime >= startTime))
-        return fail(inst, "fmi3EnterInitializationMode: stopTime = %g is before startTime = %g",
-                    stopTime, startTime);
-    inst->s.sim.time = startTime;
-    inst->s.sim.tolerance_defined = toleranceDefined != fmi3False;
-    inst->s.sim.tolerance = toleranceDefined ? tolerance : 0.0;
-    inst->s.mode = MODE_INITIALIZATION;
-    simulation_load_start(&inst->s.sim);
+    if (instance_setup_experiment(inst, toleranceDefined, tolerance, startTime, stopTimeDefined,
+                                  stopTime, "fmi3EnterInitializationMode") != fmi3OK)
+        return fmi3Error;
+    inst->mode = MODE_INITIALIZATION;
+    simulation_load_start(&inst->sim);
     return fmi3OK;
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
-    Simulation *sim;
-    char problem[256];
     BEGIN(MODE_INITIALIZATION, "fmi3ExitInitializationMode");
-    sim = &inst->s.sim;
-    if (!check_variables(&sim->variables, problem, sizeof problem))
-        return fail(inst, "fmi3ExitInitializationMode: %s", problem);
-    simulation_load_start(sim);
-    inst->s.mode = inst->model_exchange ? MODE_EVENT : MODE_STEP;
-    model_observe(&sim->variables, sim->time, sim->x, sim->memory, model_warning, inst);
-    log_message(inst, CATEGORY_logEvents, fmi3OK, "initialized at t = %g s", sim->time);
-    return inst->warned ? fmi3Warning : fmi3OK;
+    return instance_exit_initialization(inst, inst->model_exchange ? MODE_EVENT : MODE_STEP,
+                                        "fmi3ExitInitializationMode");
 }
 
 /* Model exchange only: co-simulation has no event mode here (hasEventMode = false). */
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
     BEGIN(MODE_CONTINUOUS_TIME, "fmi3EnterEventMode");
-    inst->s.mode = MODE_EVENT;
+    inst->mode = MODE_EVENT;
     return fmi3OK;
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
     const Simulation *s;
     BEGIN(MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP, "fmi3Terminate");
-    s = &inst->s.sim;
-    inst->s.mode = MODE_TERMINATED;
+    s = &inst->sim;
+    inst->mode = MODE_TERMINATED;
     log_message(inst, CATEGORY_logEvents, fmi3OK,
                 "terminated at t = %g s; solver: %.0f steps, %.0f rejected, %.0f right-hand-side "
                 "evaluations in %.0f doStep calls", s->time, s->statistics.steps,
@@ -406,7 +285,7 @@ fmi3Status fmi3Terminate(fmi3Instance instance) {
 
 fmi3Status fmi3Reset(fmi3Instance instance) {
     BEGIN(ALL_MODES, "fmi3Reset");
-    set_defaults(&inst->s);
+    instance_reset(inst);
     return fmi3OK;
 }
 
@@ -420,9 +299,9 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     size_t i;
     BEGIN(MASK_GET, "fmi3GetFloat64");
     REQUIRE_ARRAYS(valueReferences, nValueReferences, values, nValues, "fmi3GetFloat64");
-    sim = &inst->s.sim;
-    if (inst->s.mode == MODE_INITIALIZATION) simulation_load_start(sim);
-    model_outputs(&sim->variables, sim->x, inst->s.input_slopes, outputs);
+    sim = &inst->sim;
+    if (inst->mode == MODE_INITIALIZATION) simulation_load_start(sim);
+    model_outputs(&sim->variables, sim->x, own(inst)->input_slopes, outputs);
     for (i = 0; i < nValueReferences; i++) {
         const fmi3ValueReference vr = valueReferences[i];
         if (vr == TIME_VALUE_REFERENCE) {
@@ -475,18 +354,18 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
             return fail(inst, "fmi3SetFloat64: %s is an output and cannot be set", name);
         if (kind == KIND_DERIVATIVE)
             return fail(inst, "fmi3SetFloat64: %s is a state derivative and cannot be set", name);
-        if (inst->s.mode == MODE_INTERMEDIATE_UPDATE
-            && !(kind == KIND_INPUT && inst->intermediate_input[input_index(vr)]))
+        if (inst->mode == MODE_INTERMEDIATE_UPDATE
+            && !(kind == KIND_INPUT && own(inst)->intermediate_input[input_index(vr)]))
             return fail(inst, "fmi3SetFloat64: %s is not among the requiredIntermediateVariables, "
                         "which alone can be set in Intermediate Update Mode", name);
-        if (kind == KIND_PARAMETER && !(inst->s.mode & MASK_SET_PARAMETER))
+        if (kind == KIND_PARAMETER && !(inst->mode & MASK_SET_PARAMETER))
             return fail(inst, "fmi3SetFloat64: parameter %s has variability fixed and can only be "
                         "set before fmi3ExitInitializationMode", name);
         if (!isfinite(values[i]))
             return fail(inst, "fmi3SetFloat64: %s = %g is not finite", name, values[i]);
     }
     for (i = 0; i < nValueReferences; i++)
-        *settable_value(&inst->s.sim.variables, valueReferences[i]) = values[i];
+        *settable_value(&inst->sim.variables, valueReferences[i]) = values[i];
     return fmi3OK;
 }
 
@@ -686,27 +565,9 @@ fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance,
 
 /* ---- model exchange ------------------------------------------------------------------------ */
 
-/* begin() for the calls of the model exchange interface only */
-static Instance *begin_model_exchange(fmi3Instance instance, int allowed_modes,
-                                      const char *function) {
-    Instance *inst = begin(instance, allowed_modes, function);
-    if (inst && !inst->model_exchange) {
-        fail(inst, "%s: a model exchange function, and this instance is for co-simulation",
-             function);
-        return NULL;
-    }
-    return inst;
-}
-
 #define BEGIN_ME(allowed_modes, function) \
-    Instance *inst = begin_model_exchange(instance, allowed_modes, function); \
+    Instance *inst = instance_begin_model_exchange(instance, allowed_modes, function); \
     if (!inst) return fmi3Error
-
-#define REQUIRE_COUNT(pointer, n, expected, function) \
-    if ((n) != (expected)) \
-        return fail(inst, "%s: %lu values asked for, the model has %lu", function, \
-                    (unsigned long)(n), (unsigned long)(expected)); \
-    REQUIRE_POINTER(pointer, function)
 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
     /* no discrete states: nothing to evaluate */
@@ -734,7 +595,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
     *terminateSimulation = fmi3False;
     *nominalsOfContinuousStatesChanged = fmi3False;
     *valuesOfContinuousStatesChanged =
-        model_apply_state_event(&inst->s.sim.variables, inst->s.sim.x) ? fmi3True : fmi3False;
+        model_apply_state_event(&inst->sim.variables, inst->sim.x) ? fmi3True : fmi3False;
     *nextEventTimeDefined = fmi3False;
     *nextEventTime = 0.0;
     return fmi3OK;
@@ -742,7 +603,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
     BEGIN_ME(MODE_EVENT, "fmi3EnterContinuousTimeMode");
-    inst->s.mode = MODE_CONTINUOUS_TIME;
+    inst->mode = MODE_CONTINUOUS_TIME;
     return fmi3OK;
 }
 
@@ -751,56 +612,33 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
                                        fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode,
                                        fmi3Boolean *terminateSimulation) {
-    Simulation *sim;
     BEGIN_ME(MODE_CONTINUOUS_TIME, "fmi3CompletedIntegratorStep");
     REQUIRE_POINTER(enterEventMode, "fmi3CompletedIntegratorStep");
     REQUIRE_POINTER(terminateSimulation, "fmi3CompletedIntegratorStep");
     (void)noSetFMUStatePriorToCurrentPoint;
-    sim = &inst->s.sim;
-    model_observe(&sim->variables, sim->time, sim->x, sim->memory, model_warning, inst);
     *enterEventMode = fmi3False;
     *terminateSimulation = fmi3False;
-    return inst->warned ? fmi3Warning : fmi3OK;
+    return instance_observe(inst);
 }
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
     BEGIN_ME(MODE_EVENT | MODE_CONTINUOUS_TIME, "fmi3SetTime");
-    if (!isfinite(time)) return fail(inst, "fmi3SetTime: time = %g is not finite", time);
-    inst->s.sim.time = time;
-    return fmi3OK;
+    return instance_set_time(inst, time, "fmi3SetTime");
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
                                    size_t nContinuousStates) {
-    size_t i;
     BEGIN_ME(MODE_CONTINUOUS_TIME, "fmi3SetContinuousStates");
     REQUIRE_COUNT(continuousStates, nContinuousStates, N_STATES, "fmi3SetContinuousStates");
-    for (i = 0; i < nContinuousStates; i++)
-        if (!isfinite(continuousStates[i]))
-            return fail(inst, "fmi3SetContinuousStates: state %lu = %g is not finite",
-                        (unsigned long)i, continuousStates[i]);
-    for (i = 0; i < nContinuousStates; i++) inst->s.sim.x[i] = continuousStates[i];
-    return fmi3OK;
+    return instance_set_continuous_states(inst, continuousStates, "fmi3SetContinuousStates");
 }
 
-/* fmi3Discard where the state is outside the model's range (the integrator should retry a
-   smaller step). */
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
                                              size_t nContinuousStates) {
-    size_t i;
     BEGIN_ME(MASK_ME_GET, "fmi3GetContinuousStateDerivatives");
     REQUIRE_COUNT(derivatives, nContinuousStates, N_STATES, "fmi3GetContinuousStateDerivatives");
-    if (inst->s.mode == MODE_INITIALIZATION) simulation_load_start(&inst->s.sim);
-    model_derivatives(&inst->s.sim.variables, inst->s.sim.x, derivatives);
-    for (i = 0; i < nContinuousStates; i++) {
-        if (!isfinite(derivatives[i])) {
-            log_message(inst, CATEGORY_logStatusDiscard, fmi3Discard,
-                        "fmi3GetContinuousStateDerivatives at t = %.17g s: the state is outside "
-                        "the model's range (a derivative is not finite)", inst->s.sim.time);
-            return fmi3Discard;
-        }
-    }
-    return fmi3OK;
+    if (inst->mode == MODE_INITIALIZATION) simulation_load_start(&inst->sim);
+    return instance_get_derivatives(inst, derivatives, "fmi3GetContinuousStateDerivatives");
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[],
@@ -808,8 +646,8 @@ fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndica
     BEGIN_ME(MASK_ME_GET, "fmi3GetEventIndicators");
     REQUIRE_COUNT(eventIndicators, nEventIndicators, N_EVENT_INDICATORS,
                   "fmi3GetEventIndicators");
-    if (inst->s.mode == MODE_INITIALIZATION) simulation_load_start(&inst->s.sim);
-    model_event_indicators(&inst->s.sim.variables, inst->s.sim.x, eventIndicators);
+    if (inst->mode == MODE_INITIALIZATION) simulation_load_start(&inst->sim);
+    model_event_indicators(&inst->sim.variables, inst->sim.x, eventIndicators);
     return fmi3OK;
 }
 
@@ -818,8 +656,8 @@ fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuous
     size_t i;
     BEGIN_ME(MASK_ME_GET, "fmi3GetContinuousStates");
     REQUIRE_COUNT(continuousStates, nContinuousStates, N_STATES, "fmi3GetContinuousStates");
-    if (inst->s.mode == MODE_INITIALIZATION) simulation_load_start(&inst->s.sim);
-    for (i = 0; i < nContinuousStates; i++) continuousStates[i] = inst->s.sim.x[i];
+    if (inst->mode == MODE_INITIALIZATION) simulation_load_start(&inst->sim);
+    for (i = 0; i < nContinuousStates; i++) continuousStates[i] = inst->sim.x[i];
     return fmi3OK;
 }
 
@@ -827,7 +665,7 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
                                              size_t nContinuousStates) {
     BEGIN_ME(MASK_ME_GET, "fmi3GetNominalsOfContinuousStates");
     REQUIRE_COUNT(nominals, nContinuousStates, N_STATES, "fmi3GetNominalsOfContinuousStates");
-    model_state_scales(&inst->s.sim.variables, nominals);
+    model_state_scales(&inst->sim.variables, nominals);
     return fmi3OK;
 }
 
@@ -851,7 +689,7 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
    callback, which may set the required intermediate inputs; the last two distinct times asked
    for and the inputs there give the inputs' slopes at the end of the step. */
 typedef struct {
-    Instance *inst;
+    Fmi3Instance *self;
     double times[2];              /* [1] the latest */
     double inputs[2][N_INPUTS];
     int known;                    /* how many of the two are known */
@@ -859,21 +697,22 @@ typedef struct {
 
 static int intermediate_inputs_at(void *context, double t) {
     IntermediateInputs *given = (IntermediateInputs *)context;
-    Instance *inst = given->inst;
+    Fmi3Instance *self = given->self;
+    Instance *inst = &self->base;
     fmi3Boolean early_return_requested = fmi3False;
     fmi3Float64 early_return_time = t;
-    inst->s.mode = MODE_INTERMEDIATE_UPDATE;
+    inst->mode = MODE_INTERMEDIATE_UPDATE;
     /* the values may be set (set requested), no variable read (no output is an intermediate
        variable), the step tentative (a later one may start earlier), no early return */
-    inst->intermediate_update(inst->environment, t, fmi3True, fmi3False, fmi3False, fmi3False,
+    self->intermediate_update(self->environment, t, fmi3True, fmi3False, fmi3False, fmi3False,
                               &early_return_requested, &early_return_time);
-    if (inst->s.mode != MODE_INTERMEDIATE_UPDATE) return 0; /* a call in it failed: Error */
-    inst->s.mode = MODE_STEP;
+    if (inst->mode != MODE_INTERMEDIATE_UPDATE) return 0; /* a call in it failed: Error */
+    inst->mode = MODE_STEP;
     given->times[0] = given->times[1];
     memcpy(given->inputs[0], given->inputs[1], sizeof given->inputs[0]);
     given->times[1] = t;
 #define RECORD_INPUT(name, vr, start) \
-    given->inputs[1][INPUT_##name] = *settable_value(&inst->s.sim.variables, vr);
+    given->inputs[1][INPUT_##name] = *settable_value(&inst->sim.variables, vr);
     MODEL_INPUTS(RECORD_INPUT)
     if (given->known < 2) given->known += 1;
     return 1;
@@ -908,29 +747,23 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     REQUIRE_POINTER(earlyReturn, "fmi3DoStep");
     REQUIRE_POINTER(lastSuccessfulTime, "fmi3DoStep");
     (void)noSetFMUStatePriorToCurrentPoint;
-    sim = &inst->s.sim;
-    if (!isfinite(currentCommunicationPoint) || !isfinite(communicationStepSize))
-        return fail(inst, "fmi3DoStep: currentCommunicationPoint = %g and communicationStepSize "
-                    "= %g must be finite", currentCommunicationPoint, communicationStepSize);
-    if (!(communicationStepSize > 0.0))
-        return fail(inst, "fmi3DoStep: communicationStepSize = %g must be positive",
-                    communicationStepSize);
-    /* the importer's clock may differ from ours by rounding (it may add up steps differently) */
-    if (fabs(currentCommunicationPoint - sim->time) > 1e-9 * fmax(1.0, fabs(sim->time)))
-        return fail(inst, "fmi3DoStep: currentCommunicationPoint = %.17g does not match the "
-                    "FMU's time %.17g", currentCommunicationPoint, sim->time);
+    sim = &inst->sim;
+    if (instance_check_step(inst, currentCommunicationPoint, communicationStepSize, "fmi3DoStep")
+        != fmi3OK)
+        return fmi3Error;
     t_end = currentCommunicationPoint + communicationStepSize;
     memset(&given, 0, sizeof given);
-    given.inst = inst;
+    given.self = own(inst);
     source.at = intermediate_inputs_at;
     source.context = &given;
     status = simulation_do_step(sim, currentCommunicationPoint, t_end,
-                                inst->n_intermediate_inputs ? &source : NULL, model_warning, inst);
-    if (inst->s.mode == MODE_ERROR)
+                                own(inst)->n_intermediate_inputs ? &source : NULL, model_warning,
+                                inst);
+    if (inst->mode == MODE_ERROR)
         return fail(inst, "fmi3DoStep from t = %.17g s: a call inside the intermediateUpdate "
                     "callback failed at t = %.17g s (see the error before)",
                     currentCommunicationPoint, given.times[1]);
-    store_input_slopes(&given, inst->s.input_slopes);
+    store_input_slopes(&given, own(inst)->input_slopes);
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
@@ -948,155 +781,40 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 
 /* ---- FMU states ---------------------------------------------------------------------------- */
 
-static StoredState *stored_state(Instance *inst, fmi3FMUState state, const char *function) {
-    StoredState *stored;
-    if (!state) {
-        fail(inst, "%s: FMUState is NULL", function);
-        return NULL;
-    }
-    for (stored = inst->states; stored; stored = stored->next)
-        if ((fmi3FMUState)stored == state) return stored;
-    fail(inst, "%s: FMUState is not a live state of this instance (freed, foreign or another "
-         "instance's)", function);
-    return NULL;
-}
-
-/* A new stored state, or *state itself to be overwritten. */
-static StoredState *state_for_writing(Instance *inst, fmi3FMUState *state, const char *function) {
-    StoredState *stored;
-    if (*state) return stored_state(inst, *state, function);
-    stored = (StoredState *)calloc(1, sizeof(StoredState));
-    if (!stored) {
-        fail(inst, "%s: out of memory", function);
-        return NULL;
-    }
-    stored->next = inst->states;
-    inst->states = stored;
-    *state = stored;
-    return stored;
-}
-
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    StoredState *stored;
     BEGIN(ALL_MODES, "fmi3GetFMUState");
     REQUIRE_POINTER(FMUState, "fmi3GetFMUState");
-    stored = state_for_writing(inst, FMUState, "fmi3GetFMUState");
-    if (!stored) return fmi3Error;
-    memcpy(&stored->s, &inst->s, sizeof stored->s);
-    return fmi3OK;
+    return fmu_state_get(inst, FMUState, "fmi3GetFMUState");
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
-    StoredState *stored;
     BEGIN(ALL_MODES, "fmi3SetFMUState");
-    stored = stored_state(inst, FMUState, "fmi3SetFMUState");
-    if (!stored) return fmi3Error;
-    memcpy(&inst->s, &stored->s, sizeof inst->s);
-    return fmi3OK;
+    return fmu_state_set(inst, FMUState, "fmi3SetFMUState");
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    StoredState **link;
     BEGIN(ALL_MODES, "fmi3FreeFMUState");
     REQUIRE_POINTER(FMUState, "fmi3FreeFMUState");
-    if (!*FMUState) return fmi3OK;
-    for (link = &inst->states; *link; link = &(*link)->next) {
-        if ((fmi3FMUState)*link == *FMUState) {
-            StoredState *stored = *link;
-            *link = stored->next;
-            free(stored);
-            *FMUState = NULL;
-            return fmi3OK;
-        }
-    }
-    return fail(inst, "fmi3FreeFMUState: FMUState is not a live state of this instance (freed, "
-                "foreign or another instance's)");
-}
-
-/* Serialized layout (native byte order and struct layout, so for the same platform and build):
-   magic, total size, hash of the instantiation token (which names the model), the
-   SimulationState's bytes as they are (values only, no pointers), FNV-1a checksum of all the
-   bytes before it. */
-static const char SERIAL_MAGIC[8] = "fmi3FMU";
-
-typedef struct {
-    char magic[sizeof SERIAL_MAGIC];
-    uint64_t total;
-    uint64_t token_hash;
-    SimulationState s;
-} SerialBody;
-
-#define SERIAL_SIZE (sizeof(SerialBody) + sizeof(uint64_t))
-
-static uint64_t fnv1a(const unsigned char *bytes, size_t n) {
-    uint64_t hash = 14695981039346656037ULL;
-    size_t i;
-    for (i = 0; i < n; i++) hash = (hash ^ bytes[i]) * 1099511628211ULL;
-    return hash;
-}
-
-static uint64_t token_hash(void) {
-    return fnv1a((const unsigned char *)MODEL_GUID, strlen(MODEL_GUID));
+    return fmu_state_free(inst, FMUState, "fmi3FreeFMUState");
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
     BEGIN(ALL_MODES, "fmi3SerializedFMUStateSize");
     REQUIRE_POINTER(size, "fmi3SerializedFMUStateSize");
-    if (!stored_state(inst, FMUState, "fmi3SerializedFMUStateSize")) return fmi3Error;
-    *size = SERIAL_SIZE;
-    return fmi3OK;
+    return fmu_state_serialized_size(inst, FMUState, size, "fmi3SerializedFMUStateSize");
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
                                  fmi3Byte serializedState[], size_t size) {
-    StoredState *stored;
-    SerialBody body;
-    uint64_t checksum;
     BEGIN(ALL_MODES, "fmi3SerializeFMUState");
     REQUIRE_POINTER(serializedState, "fmi3SerializeFMUState");
-    stored = stored_state(inst, FMUState, "fmi3SerializeFMUState");
-    if (!stored) return fmi3Error;
-    if (size < SERIAL_SIZE)
-        return fail(inst, "fmi3SerializeFMUState: buffer of %lu bytes is too small (%lu needed)",
-                    (unsigned long)size, (unsigned long)SERIAL_SIZE);
-    memset(&body, 0, sizeof body); /* (the padding too: the checksum covers every byte) */
-    memcpy(body.magic, SERIAL_MAGIC, sizeof SERIAL_MAGIC);
-    body.total = SERIAL_SIZE;
-    body.token_hash = token_hash();
-    memcpy(&body.s, &stored->s, sizeof body.s);
-    checksum = fnv1a((const unsigned char *)&body, sizeof body);
-    memcpy(serializedState, &body, sizeof body);
-    memcpy(serializedState + sizeof body, &checksum, sizeof checksum);
-    return fmi3OK;
+    return fmu_state_serialize(inst, FMUState, serializedState, size, "fmi3SerializeFMUState");
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
                                    size_t size, fmi3FMUState *FMUState) {
-    SerialBody body;
-    uint64_t checksum;
-    StoredState *stored;
-    int mode;
     BEGIN(ALL_MODES, "fmi3DeserializeFMUState");
     REQUIRE_POINTER(serializedState, "fmi3DeserializeFMUState");
     REQUIRE_POINTER(FMUState, "fmi3DeserializeFMUState");
-    if (size != SERIAL_SIZE)
-        return fail(inst, "fmi3DeserializeFMUState: %lu bytes given, a serialized state of this "
-                    "FMU has %lu (truncated or foreign)", (unsigned long)size,
-                    (unsigned long)SERIAL_SIZE);
-    memcpy(&body, serializedState, sizeof body);
-    memcpy(&checksum, serializedState + sizeof body, sizeof checksum);
-    if (memcmp(body.magic, SERIAL_MAGIC, sizeof SERIAL_MAGIC) != 0 || body.total != SERIAL_SIZE
-        || body.token_hash != token_hash())
-        return fail(inst, "fmi3DeserializeFMUState: not a serialized state of this FMU "
-                    "(instantiationToken " MODEL_GUID ")");
-    if (checksum != fnv1a(serializedState, sizeof body))
-        return fail(inst, "fmi3DeserializeFMUState: checksum mismatch (corrupted state)");
-    mode = body.s.mode;
-    if (!(mode & (inst->model_exchange ? ME_MODES : CS_MODES)) || (mode & (mode - 1)))
-        return fail(inst, "fmi3DeserializeFMUState: invalid state-machine state %d for %s", mode,
-                    inst->model_exchange ? "model exchange" : "co-simulation");
-    stored = state_for_writing(inst, FMUState, "fmi3DeserializeFMUState");
-    if (!stored) return fmi3Error;
-    memcpy(&stored->s, &body.s, sizeof stored->s);
-    return fmi3OK;
+    return fmu_state_deserialize(inst, serializedState, size, FMUState, "fmi3DeserializeFMUState");
 }

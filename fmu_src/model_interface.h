@@ -1,12 +1,13 @@
-/* What the generic FMI layers (fmi2Functions.c, cosimulation.c) know of a model, after the
- * Modelica Association's Reference FMUs (their include/model.h): its table model_variables.h
- * (generated from models/plant.toml: variables, value references, defaults, checks, states,
- * relations), its model.h (the struct ModelVariables of its parameters and inputs and
- * MODEL_N_MEMORY) and the functions below. Nothing else of the model is known on the FMI side.
+/* What the generic FMI layers (fmi2Functions.c, fmi3Functions.c, instance.c, fmu_state.c,
+ * cosimulation.c) know of a model, after the Modelica Association's Reference FMUs (their
+ * include/model.h): its table model_variables.h (generated from models/plant.toml: variables,
+ * value references, defaults, checks, states, relations), its model.h (the struct ModelVariables
+ * of its parameters and inputs and MODEL_N_MEMORY) and the functions below. Nothing else of the
+ * model is known on the FMI side.
  *
  * To host another model: write its table (outputs, inputs, parameters, states, relations),
  * regenerate model_variables.h, and write a model.h and a model.c that implement the functions
- * marked "model" below. variables.c, solver.c, cosimulation.c and fmi2Functions.c stay as they are. */
+ * marked "model" below. variables.c, solver.c and the generic FMI layers stay as they are. */
 #ifndef MODEL_INTERFACE_H
 #define MODEL_INTERFACE_H
 

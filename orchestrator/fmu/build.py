@@ -39,8 +39,9 @@ from hydrocyl.paths import BUILD_DIR, DEFAULT_FMU, FMU_SOURCES, MODEL_NAME
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
 # The model (model.c, model.h) and the generic layers that know no model (the rest).
 SOURCE_FILES = ("model.c", "variables.c", "solver.c", "rosenbrock.c", "cosimulation.c",
-                "fmi2Functions.c")
-HEADER_FILES = ("model.h", "model_interface.h", "solver.h", "rosenbrock.h", "cosimulation.h")
+                "instance.c", "fmu_state.c", "fmi2Functions.c")
+HEADER_FILES = ("model.h", "model_interface.h", "solver.h", "rosenbrock.h", "cosimulation.h",
+                "instance.h", "fmu_state.h")
 PLATFORM = "linux64"
 DEFAULT_SANITIZE_FMU = BUILD_DIR / "sanitize" / f"{MODEL_NAME}.fmu"
 

@@ -20,8 +20,8 @@ from support import Plant, fmu_path
 
 # The files of fmu_src that know no model (model_interface.h documents the split).
 GENERIC_FILES = ("model_interface.h", "variables.c", "solver.h", "solver.c", "rosenbrock.h",
-                 "rosenbrock.c", "cosimulation.h", "cosimulation.c", "fmi2Functions.c",
-                 "fmi3Functions.c")
+                 "rosenbrock.c", "cosimulation.h", "cosimulation.c", "instance.h", "instance.c",
+                 "fmu_state.h", "fmu_state.c", "fmi2Functions.c", "fmi3Functions.c")
 # Parameters every hosted model has: the embedded solver's tolerances and method.
 SOLVER_PARAMETERS = {"rtol", "atol", "solver"}
 
