@@ -117,7 +117,9 @@ class Sequence:
             self.environment.callbacks), 0, int(rng.random() < 0.5))
         assert self.c, "fmi2Instantiate(fmi2ModelExchange) refused"
         self.state = INSTANTIATED
-        self.stored: dict[int, str] = {}   # FMU state handle -> the mode it holds
+        # FMU state handle -> the mode it holds, in the order the states were made: a state is
+        # chosen by that order, never by its address (which differs from run to run)
+        self.stored: dict[int, str] = {}
 
     def expect(self, function: str, status: int, ok_statuses=frozenset({OK})) -> None:
         allowed = self.state in ALLOWED_IN[function]
@@ -228,7 +230,7 @@ class Sequence:
             if status == OK:
                 self.stored[handle.value] = mode
         elif choice == "set_state" and self.stored:
-            handle = rng.choice(sorted(self.stored))
+            handle = rng.choice(list(self.stored))
             status = lib.fmi2SetFMUstate(self.c, c_void_p(handle))
             self.expect("fmi2SetFMUstate", status)
             self.state = self.stored[handle]
