@@ -22,14 +22,13 @@ from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback
 from hydrocyl.cosim.fmi3_plant import run_cosimulation_fmi3
 from hydrocyl.cosim.plant import PlantError
 from hydrocyl.fmu.fmi3 import DEFAULT_FMU3, build_fmu3
-from hydrocyl.models.parameters import default_parameters, input_names
+from hydrocyl.models.parameters import input_names
 from hydrocyl.paths import MODEL_NAME
 from support import OK, OUTPUTS, Plant
 
 H, STEPS = 1e-3, 40
 U_START, U_SLOPE = 0.1, 5.0          # 1, 1/s
 F_START, F_SLOPE = 300.0, 2e4        # N, N/s
-M = default_parameters()["m"]
 
 
 @pytest.fixture(scope="module")
@@ -45,8 +44,7 @@ class Importer:
     """An FMI 3.0 co-simulation instance through fmpy with an intermediateUpdate callback that
     runs ``on_update(importer, time)``; ``times`` are the times the FMU asked for."""
 
-    def __init__(self, fmu, required=("U", "F_d"), on_update=None, callback=True,
-                 parameters=None):
+    def __init__(self, fmu, required=("U", "F_d"), on_update=None, parameters=None):
         self.description = read_model_description(str(fmu))
         self.vr = {v.name: v.valueReference for v in self.description.modelVariables}
         self.directory = extract(str(fmu))
@@ -58,7 +56,7 @@ class Importer:
         self.failures: list[BaseException] = []
         self.slave.instantiate(
             loggingOn=True, logMessage=self._log,
-            intermediateUpdate=self._update if callback else None,
+            intermediateUpdate=self._update,
             requiredIntermediateVariables=[self.vr[name] for name in required])
         self.slave.enterInitializationMode(startTime=0.0)
         self.set(**(parameters or {}))
