@@ -164,6 +164,12 @@ RANGES: dict[str, Range] = {
     "--workers": Range(1, 1024, "processes", integer=True),
     "--cluster local:N": Range(1, 1024, "processes", integer=True),
     "--worker-timeout": Range(0.1, 86400.0, "s"),
+    "--duration": Range(0.05, 3600.0, "s", "an experiment of at least 50 samples, at most an hour"),
+    "--seed": Range(0, MAX_SEED, "1", "numpy seeds are non-negative integers, here within int64",
+                    integer=True),
+    "--max-evaluations": Range(1, 10_000, "1", integer=True),
+    "--noise": Range(1e-30, LARGEST_FLOAT, "the signal's", "a positive noise level"),
+    "--fits": Range(1, 10_000, "1", integer=True),
 }
 
 

@@ -26,6 +26,8 @@ COMMAND_MODULES = (
     "hydrocyl.cli.realism_study",
     "hydrocyl.cli.stiff_study",
     "hydrocyl.cli.input_hold_study",
+    "hydrocyl.cli.experiment",
+    "hydrocyl.cli.identify",
     "hydrocyl.cli.bench",
 )
 

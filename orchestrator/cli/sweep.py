@@ -25,17 +25,7 @@ def register(subparsers) -> None:
         "(--scheduler, or --cluster local[:N] for one started on this machine), appending one row per finished run to OUT/runs.jsonl; running it again "
         "runs only what is missing. Writes OUT/runs.csv and a plot per swept parameter.")
     parser.add_argument("spec", help="a sweep file, or the name of a shipped one (in models/sweeps/)")
-    parser.add_argument("--workers", type=int, help="local worker processes (default: all cores; 1 = serial in this process)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="run on the Dask distributed cluster of this scheduler (e.g. tcp://127.0.0.1:8786)")
-    parser.add_argument("--cluster", metavar="local[:N]",
-                        help="run on a Dask LocalCluster of N worker processes on 127.0.0.1 that "
-                        "the command starts and stops (default N: all cores)")
-    parser.add_argument("--worker-timeout", type=float, default=60.0, metavar="SECONDS",
-                        help="on Dask: say so when the cluster has had no worker this long (default: 60)")
-    parser.add_argument("--no-workers", choices=("wait", "fail"), default="wait",
-                        help="on Dask, after --worker-timeout without a worker: keep waiting "
-                        "(default) or give the runs not done up as lost (exit 1; the next call runs them)")
+    add_executor_options(parser)
     parser.add_argument("--out", type=Path, help="output folder (default: results/sweeps/<sweep name>)")
     parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"the plant FMU (default: {DEFAULT_FMU})")
     parser.add_argument("--retry-failed", action="store_true", help="run the runs recorded as failed again")
@@ -47,6 +37,22 @@ def register(subparsers) -> None:
                         help="swept parameter on the plot's x axis (default: one plot per swept parameter)")
     parser.add_argument("--no-plot", action="store_true", help="write no plots")
     parser.set_defaults(func=main)
+
+
+def add_executor_options(parser) -> None:
+    """Where the FMU runs go (make_executor): --workers, --scheduler, --cluster, and on Dask
+    --worker-timeout and --no-workers."""
+    parser.add_argument("--workers", type=int, help="local worker processes (default: all cores; 1 = serial in this process)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run on the Dask distributed cluster of this scheduler (e.g. tcp://127.0.0.1:8786)")
+    parser.add_argument("--cluster", metavar="local[:N]",
+                        help="run on a Dask LocalCluster of N worker processes on 127.0.0.1 that "
+                        "the command starts and stops (default N: all cores)")
+    parser.add_argument("--worker-timeout", type=float, default=60.0, metavar="SECONDS",
+                        help="on Dask: say so when the cluster has had no worker this long (default: 60)")
+    parser.add_argument("--no-workers", choices=("wait", "fail"), default="wait",
+                        help="on Dask, after --worker-timeout without a worker: keep waiting "
+                        "(default) or give the runs not done up as lost (exit 1; the next call runs them)")
 
 
 def option(name: str, value):

@@ -36,7 +36,8 @@ def test_every_number_a_scenario_sets_has_a_range_and_every_range_a_setting():
     missing = sorted(key for key in keys if not _has_range(key))
     assert not missing, f"settings without a range in hydrocyl.models.ranges: {missing}"
     sweep_and_options = {"random.samples", "random.seed", "fail_above", "--workers",
-                         "--cluster local:N", "--worker-timeout"}
+                         "--cluster local:N", "--worker-timeout", "--duration", "--seed",
+                         "--max-evaluations", "--noise", "--fits"}
     stale = sorted(set(ranges.RANGES) - keys - sweep_and_options)
     assert not stale, f"ranges of no setting: {stale}"
 

@@ -1,6 +1,8 @@
 """Carrying out runs: one run in a worker (its row of the table), and the executors that
 run many (serially, on a local pool of processes, on a Dask cluster). An executor yields
-(job, row) as runs finish, or (job, LostRun) when it lost the run."""
+(job, row) as runs finish, or (job, LostRun) when it lost the run. A run is ``execute_run``
+of the job unless ``run`` is given another module-level function of one job (the
+identification's FMU runs, hydrocyl.studies.identification.fit)."""
 from __future__ import annotations
 
 import ctypes
@@ -101,10 +103,10 @@ class SerialExecutor:
     workers = 1
     label = "serial"
 
-    def run(self, jobs: list) -> Iterator[tuple[Any, dict | LostRun]]:
+    def run(self, jobs: list, function=execute_run) -> Iterator[tuple[Any, Any]]:
         for job in jobs:
             try:
-                yield job, execute_run(job)
+                yield job, function(job)
             except UserError as error:
                 yield job, LostRun(str(error))
 
@@ -136,14 +138,14 @@ class LocalPoolExecutor:
         self.workers = workers or default_workers()
         self.label = f"local pool of {self.workers} processes"
 
-    def run(self, jobs: list) -> Iterator[tuple[Any, dict | LostRun]]:
+    def run(self, jobs: list, function=execute_run) -> Iterator[tuple[Any, Any]]:
         # fork where the platform has it: workers start at once with the parent's imports
         # (numpy, fmpy, the controller), instead of importing them again.
         context = multiprocessing.get_context("fork") if sys.platform == "linux" else None
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=context,
                                    initializer=_start_worker, initargs=(os.getpid(),))
         try:
-            futures = {pool.submit(execute_run, job): job for job in jobs}
+            futures = {pool.submit(function, job): job for job in jobs}
             for future in as_completed(futures):
                 try:
                     yield futures[future], future.result()
@@ -194,9 +196,9 @@ class DaskExecutor:
                  else f"Dask cluster at {address} ({self.workers} workers now)")
         self.label = where
 
-    def run(self, jobs: list) -> Iterator[tuple[Any, dict | LostRun]]:
+    def run(self, jobs: list, function=execute_run) -> Iterator[tuple[Any, Any]]:
         from distributed import wait
-        futures = self.client.map(execute_run, jobs, pure=False)
+        futures = self.client.map(function, jobs, pure=False)
         by_key = {future.key: job for future, job in zip(futures, jobs)}
         pending, idle_since, told = set(futures), None, False
         try:

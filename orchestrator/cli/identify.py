@@ -1,0 +1,139 @@
+"""``hydrocyl identify DATA.csv ... --parameters NAMES --out DIR``: fit the plant FMU's
+parameters to recorded experiments (docs/identification.md)."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from hydrocyl.cli.sweep import add_executor_options, make_executor, option
+from hydrocyl.cosim.plant import INPUT_HOLDS
+from hydrocyl.errors import UserError
+from hydrocyl.paths import DEFAULT_FMU
+from hydrocyl.studies.identification.data import FITTED_SIGNALS, noise_levels, read_experiment
+from hydrocyl.studies.identification.fit import (FIT_RTOL, FitProblem, Fitter, check_fitted)
+from hydrocyl.models.parameters import default_parameters
+from hydrocyl.studies.identification.report import (plot_fit, summary, write_scenario,
+                                                    write_summary)
+from hydrocyl.studies.identification.uncertainty import analyse
+from hydrocyl.studies.run import output_folder
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "identify", help="fit the plant FMU's parameters to recorded experiments (output error)",
+        description="Fit the named parameters of the plant FMU to one or more recorded experiments "
+        "at once: the FMU simulated with each recording's inputs U and F_d, least squares on the "
+        "measured outputs scaled by their noise levels, each experiment's initial state (y, p_A, "
+        "p_B at rest) estimated too. Writes OUT/identified.json (values, 95 %% intervals, "
+        "correlations, residuals, FMU runs, time), OUT/<experiment>_fit.png and OUT/identified.toml "
+        "(a scenario on the identified plant).")
+    parser.add_argument("data", nargs="+", type=Path,
+                        help="recordings: CSV headed 'name [unit]', time first, then U and F_d, then "
+                        f"any of {', '.join(FITTED_SIGNALS)} (as hydrocyl run and hydrocyl experiment write)")
+    parser.add_argument("--parameters", required=True, metavar="NAME,NAME,...",
+                        help="the plant parameters to fit (names of models/plant.toml)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
+                        help="a plant parameter of the fitted model other than plant.toml's default, "
+                        "fixed (e.g. friction_model=1); repeatable")
+    parser.add_argument("--start", action="append", default=[], metavar="NAME=VALUE",
+                        help="a fitted parameter's starting value (default: plant.toml's); repeatable")
+    parser.add_argument("--noise", action="append", default=[], metavar="SIGNAL=STD",
+                        help="a signal's noise level, SI (default: estimated from each recording's "
+                        "differences); repeatable")
+    parser.add_argument("--hold", choices=tuple(INPUT_HOLDS), default="zero",
+                        help="the inputs between two samples: held (zero, default: a controller's "
+                        "DAC holds them) or linear (first)")
+    parser.add_argument("--rtol", type=float, default=FIT_RTOL,
+                        help=f"the embedded solver's tolerance during the fit (default: {FIT_RTOL:g})")
+    parser.add_argument("--max-evaluations", type=int, default=60,
+                        help="the most residual evaluations of the fit (default: 60)")
+    parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"the plant FMU (default: {DEFAULT_FMU})")
+    parser.add_argument("--no-plot", action="store_true", help="write no plots")
+    add_executor_options(parser)
+    parser.set_defaults(func=main)
+
+
+def assignments(option_name: str, texts: list[str]) -> dict[str, float]:
+    """NAME=VALUE options as floats; a UserError for a malformed one."""
+    values = {}
+    for text in texts:
+        name, equals, value = text.partition("=")
+        name = name.strip()
+        if not equals or not name:
+            raise UserError(f"{option_name} {text[:60]!r}: expected NAME=VALUE")
+        try:
+            number = float(value)
+        except ValueError:
+            raise UserError(f"{option_name} {name}: {value.strip()[:40]!r} is not a number") from None
+        if not math.isfinite(number):
+            raise UserError(f"{option_name} {name}: {value.strip()} is not a finite number")
+        if name in values:
+            raise UserError(f"{option_name} {name}: given twice")
+        values[name] = number
+    return values
+
+
+def parse(args) -> tuple[list[str], dict, dict, dict]:
+    """The fitted names, starts, fixed values and given noise levels, checked."""
+    names = [name.strip() for name in args.parameters.split(",") if name.strip()]
+    start, fixed = assignments("--start", args.start), assignments("--set", args.settings)
+    check_fitted(names, start, fixed)
+    noise = assignments("--noise", args.noise)
+    for name, value in noise.items():
+        if name not in FITTED_SIGNALS:
+            raise UserError(f"--noise {name}: no fitted signal (signals: {', '.join(FITTED_SIGNALS)})")
+        option("--noise", value)
+    option("plant.rtol", args.rtol)
+    option("--max-evaluations", args.max_evaluations)
+    return names, start, fixed, noise
+
+
+def main(args) -> int:
+    names, start, fixed, noise = parse(args)
+    experiments = [read_experiment(path) for path in args.data]
+    seen = {}
+    for experiment in experiments:
+        if experiment.name in seen:
+            raise UserError(f"{experiment.path}: the same name as {seen[experiment.name]}: recordings "
+                            "are told apart by their file names")
+        seen[experiment.name] = experiment.path
+    levels = noise_levels(experiments, noise)
+    if not args.scheduler and not Path(args.fmu).exists():
+        raise UserError(f"no FMU at {args.fmu} (build it with 'hydrocyl build-fmu')")
+    out = output_folder(args.out)
+    defaults = default_parameters()
+    problem = FitProblem(experiments, tuple(names), {n: start.get(n, defaults[n]) for n in names},
+                         defaults | fixed, levels, str(Path(args.fmu).resolve()), args.hold, args.rtol)
+    executor = make_executor(args)
+    rows = sum(e.rows for e in experiments)
+    print(f"identify {', '.join(names)} from {len(experiments)} recordings ({rows} samples), "
+          f"{len(problem.unknowns)} unknowns with the initial states, on the {executor.label}")
+    from tqdm import tqdm
+    bar = tqdm(desc="identify", unit="FMU run", disable=None)
+    try:
+        outcome = Fitter(problem, executor, bar).fit(args.max_evaluations)
+    finally:
+        bar.close()
+        executor.close()
+    analysis = analyse(outcome)
+    info = summary(outcome, analysis, executor.label, fixed)
+    print(f"{'converged' if outcome.converged else 'NOT converged'}: {outcome.message} "
+          f"({outcome.evaluations} evaluations, {outcome.jacobians} Jacobians, {outcome.fmu_runs} "
+          f"FMU runs, {outcome.seconds:.1f} s)")
+    for name, entry in info["parameters"].items():
+        low, high = entry["ci95"]
+        print(f"  {name} = {entry['value']:.6g} {entry['unit']}   95 %: [{low:.6g}, {high:.6g}]")
+    for pair in info["poorly_identifiable"]:
+        a, b = pair["parameters"]
+        print(f"  poorly identifiable: {a} and {b}, correlation {pair['correlation']:+.3f}")
+    structure = info["structure"]
+    worst = structure["worst"]
+    verdict = ("the model does NOT explain the data (a wrong structure?)" if structure["flagged"]
+               else "the residuals are at the noise level")
+    print(f"  residuals: {verdict}: worst {worst['experiment']} {worst['signal']}, RMS "
+          f"{worst['rms_over_noise']:.3g} times its noise (limit {structure['limit']:g})")
+    print(f"wrote {write_summary(info, out)}, {write_scenario(info, out)}")
+    if not args.no_plot:
+        print("wrote " + ", ".join(str(p) for p in plot_fit(outcome, out)))
+    return 0
