@@ -1,0 +1,106 @@
+"""The identification end to end through the command line: synthetic recordings of the plant FMU
+with known parameters and seeded sensor noise (hydrocyl experiment, short programmes), fitted by
+hydrocyl identify; the truth within the 95 % intervals, the intervals narrow, the output's
+schema, the scenario of the identified plant; Karnopp data fitted with LuGre flagged; the noise
+estimate."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hydrocyl import cli
+from hydrocyl.cosim.scenario import load_scenario
+from hydrocyl.models.parameters import default_parameters
+from hydrocyl.studies.identification.data import noise_level
+from hydrocyl.studies.identification.design import EXAMPLE_CYLINDER
+from support import fmu_path
+
+SEVEN = ("m", "E_oil", "K_v", "F_C", "F_S", "F_v", "v_s")
+DURATION = "2"  # s per programme: a reduced case of the documented 8 s
+
+
+def experiment(tmp_path, *settings: str):
+    out = tmp_path / "data"
+    argv = ["experiment", "--out", str(out), "--duration", DURATION, "--fmu", str(fmu_path())]
+    for setting in settings:
+        argv += ["--set", setting]
+    assert cli.main(argv) == 0
+    return sorted(out.glob("*.csv"))
+
+
+def identify(tmp_path, recordings, names, *extra: str) -> dict:
+    out = tmp_path / "fit"
+    argv = ["identify", *map(str, recordings), "--parameters", ",".join(names), "--out", str(out),
+            "--fmu", str(fmu_path()), *extra]
+    assert cli.main(argv) == 0
+    return json.loads((out / "identified.json").read_text())
+
+
+def test_lugre_seven_parameters_from_position_and_pressures(tmp_path):
+    recordings = experiment(tmp_path)
+    info = identify(tmp_path, recordings, SEVEN, "--workers", "2")
+    assert info["converged"]
+    for name in SEVEN:
+        entry = info["parameters"][name]
+        low, high = entry["ci95"]
+        truth = EXAMPLE_CYLINDER[name]
+        assert low <= truth <= high, (name, entry)
+        assert entry["start"] == default_parameters()[name] != truth
+        # an interval that says something: within 5 % of the value (F_S, the widest, is at 3 %)
+        assert high - low < 0.1 * entry["value"], (name, entry)
+    assert not info["structure"]["flagged"]
+    for signals in info["residuals"].values():
+        assert set(signals) == {"y", "p_A", "p_B"}
+        for entry in signals.values():
+            assert 0.7 < entry["rms_over_noise"] < 1.15 and entry["rms"] > 0
+    # the mass and the oil stiffness act through E_oil/m: the pair is reported as such
+    assert any(set(p["parameters"]) == {"m", "E_oil"} and abs(p["correlation"]) > 0.95
+               for p in info["poorly_identifiable"])
+    _check_schema(info, SEVEN, recordings)
+    # the scenario written beside it runs the identified plant, with its rough model
+    scenario = load_scenario(tmp_path / "fit" / "identified.toml")
+    for name in SEVEN:
+        assert scenario.plant_parameters()[name] == info["parameters"][name]["value"]
+    for name in ("m", "E_oil", "K_v"):
+        assert scenario.rough_model_parameters()[name] == info["parameters"][name]["value"]
+    assert sorted(p.name for p in (tmp_path / "fit").glob("*.png")) == ["dynamic_fit.png", "passes_fit.png"]
+
+
+def _check_schema(info: dict, names, recordings) -> None:
+    units = {"m": "kg", "E_oil": "Pa", "K_v": "m3/(s.Pa0.5)", "F_C": "N", "F_S": "N", "F_v": "N.s/m",
+             "v_s": "m/s"}
+    assert list(info["parameters"]) == list(names)
+    for name, entry in info["parameters"].items():
+        assert set(entry) == {"value", "ci95", "unit", "start"} and entry["unit"] == units[name]
+        assert entry["ci95"][0] < entry["value"] < entry["ci95"][1]
+    labels = info["correlation"]["names"]
+    matrix = np.array(info["correlation"]["matrix"])
+    assert labels[:len(names)] == list(names) and matrix.shape == (len(labels), len(labels))
+    assert np.allclose(np.diag(matrix), 1.0) and np.allclose(matrix, matrix.T)
+    assert set(info["initial_states"]) == {path.stem for path in recordings}
+    for states in info["initial_states"].values():
+        assert set(states) == {"y_start", "p_A_start", "p_B_start"}
+        assert abs(states["y_start"]["value"] - default_parameters()["y_start"]) < 1e-5
+    assert isinstance(info["fmu_runs"], int) and info["fmu_runs"] > 0 and info["time_s"] > 0
+    assert [e["name"] for e in info["experiments"]] == [path.stem for path in recordings]
+
+
+def test_karnopp_data_fitted_with_lugre_is_flagged(tmp_path):
+    recordings = experiment(tmp_path, "friction_model=2")
+    info = identify(tmp_path, recordings, SEVEN, "--workers", "2", "--no-plot")
+    structure = info["structure"]
+    assert structure["flagged"] and structure["worst"]["rms_over_noise"] > 3 * structure["limit"]
+
+
+def test_the_noise_level_of_white_noise_on_a_smooth_signal():
+    rng = np.random.default_rng(3)
+    t = np.arange(8000) * 1e-3
+    smooth = 2e6 + 1e6 * np.sin(2 * math.pi * 2 * t)
+    assert noise_level(smooth + 2.5e4 * rng.standard_normal(len(t))) == pytest.approx(2.5e4, rel=0.05)
+    # a position at rest most of the time, quantised to 1 um: the quantisation's q / sqrt(12)
+    resting = np.round((0.25 + np.where(t > 7.0, 1e-3 * (t - 7.0), 0.0)) / 1e-6) * 1e-6
+    assert noise_level(resting) == pytest.approx(1e-6 / math.sqrt(12), rel=1e-6)
+    assert noise_level(np.full(100, 0.25)) == 0.0
