@@ -28,6 +28,7 @@ COMMAND_MODULES = (
     "hydrocyl.cli.input_hold_study",
     "hydrocyl.cli.experiment",
     "hydrocyl.cli.identify",
+    "hydrocyl.cli.identify_study",
     "hydrocyl.cli.bench",
 )
 

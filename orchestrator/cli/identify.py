@@ -10,7 +10,7 @@ from hydrocyl.cosim.plant import INPUT_HOLDS
 from hydrocyl.errors import UserError
 from hydrocyl.paths import DEFAULT_FMU
 from hydrocyl.studies.identification.data import FITTED_SIGNALS, noise_levels, read_experiment
-from hydrocyl.studies.identification.fit import (FIT_RTOL, FitProblem, Fitter, check_fitted)
+from hydrocyl.studies.identification.fit import FIT_RTOL, FitProblem, Fitter, check_fitted
 from hydrocyl.models.parameters import default_parameters
 from hydrocyl.studies.identification.report import (plot_fit, summary, write_scenario,
                                                     write_summary)
@@ -72,6 +72,13 @@ def assignments(option_name: str, texts: list[str]) -> dict[str, float]:
             raise UserError(f"{option_name} {name}: given twice")
         values[name] = number
     return values
+
+
+def parse_names(text: str) -> list[str]:
+    """--parameters' names, checked (fittable, each once)."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    check_fitted(names, {}, {})
+    return names
 
 
 def parse(args) -> tuple[list[str], dict, dict, dict]:

@@ -9,7 +9,7 @@ from hydrocyl import cli
 # The commands of the README, in the order of the work.
 COMMANDS = ["build-fmu", "validate", "export-fmu", "cross-check", "run", "plot", "reproduce",
             "sweep", "friction-study", "realism-study", "stiff-study", "input-hold-study", "experiment",
-            "identify", "bench"]
+            "identify", "identify-study", "bench"]
 
 
 def listed_commands(help_text: str) -> dict[str, str]:

@@ -104,3 +104,32 @@ def test_the_noise_level_of_white_noise_on_a_smooth_signal():
     resting = np.round((0.25 + np.where(t > 7.0, 1e-3 * (t - 7.0), 0.0)) / 1e-6) * 1e-6
     assert noise_level(resting) == pytest.approx(1e-6 / math.sqrt(12), rel=1e-6)
     assert noise_level(np.full(100, 0.25)) == 0.0
+
+
+def test_the_coverage_study_counts_what_its_fits_cover(tmp_path):
+    out = tmp_path / "study"
+    assert cli.main(["identify-study", "--out", str(out), "--fits", "3", "--parameters", "F_C,F_v",
+                     "--duration", "1", "--no-timing", "--workers", "2", "--fmu", str(fmu_path())]) == 0
+    coverage = json.loads((out / "coverage.json").read_text())
+    assert [row["seed"] for row in coverage["rows"]] == [1, 2, 3]
+    for name in ("F_C", "F_v"):
+        covered = []
+        for row in coverage["rows"]:
+            entry = row["parameters"][name]
+            low, high = entry["ci95"]
+            assert entry["covered"] == (low <= EXAMPLE_CYLINDER[name] <= high)
+            covered.append(entry["covered"])
+        assert coverage["coverage"][name] == sum(covered) / 3
+    low, high = coverage["expected_range"]
+    assert low < 0.95 < high == 1.0
+    assert (out / "coverage.png").stat().st_size > 0
+
+
+def test_the_timing_runs_one_jacobian_serial_and_parallel(tmp_path):
+    from hydrocyl.studies.identification.coverage import timing
+    from hydrocyl.studies.sweep.executors import LocalPoolExecutor
+    timed = timing(("F_v",), {}, 1, 0.5, str(fmu_path()), LocalPoolExecutor(2))
+    # one column per experiment for F_v, one run per initial state for the others
+    assert timed["jacobian_fmu_runs"] == 2 + 2 * 3
+    assert set(timed["jacobian_seconds"]) == {"serial", "parallel"} and timed["speed_up"] > 0
+    assert timed["converged"] and timed["covered"] == {"F_v": True}

@@ -14,8 +14,9 @@ piston inside the stroke. Two programmes of PROGRAMME_DURATION each:
   stiffness and the valve gain.
 
 The recording holds time, U, F_d and the measured y, p_A, p_B: the position quantised to the
-sensor's resolution (plus white noise of position_std), the pressures with white noise of
-pressure_std, seeded (the data-sheet levels of models/sensors.toml by default).
+sensor's resolution on a grid at a seeded offset (plus white noise of position_std), the
+pressures with white noise of pressure_std, seeded (the data-sheet levels of
+models/sensors.toml by default).
 """
 from __future__ import annotations
 
@@ -129,6 +130,9 @@ def record(programme: Programme, parameters: dict[str, float], sensors: SensorLe
     y_ref, U_ff = programme.reference(time, merged["y_start"])
     position_noise = sensors.position_std * rng.standard_normal(steps)
     pressure_noise = sensors.pressure_std * rng.standard_normal((2, steps))
+    # where the position sensor's grid lies against the plant's zero: a seeded draw within one
+    # step (with the grid on the zero, every seed's positions would be the same numbers)
+    grid = sensors.position_resolution * rng.uniform()
     U_max = merged["U_max"]
     out = {name: np.empty(steps) for name in ("U", "F_d", *RECORDED)}
     out["F_d"][:] = 0.0
@@ -138,7 +142,8 @@ def record(programme: Programme, parameters: dict[str, float], sensors: SensorLe
             y, p_A, p_B = (outputs[OUTPUTS.index(name)] for name in RECORDED)
             measured = y + position_noise[k]
             if sensors.position_resolution:
-                measured = sensors.position_resolution * math.floor(measured / sensors.position_resolution + 0.5)
+                q = sensors.position_resolution
+                measured = q * math.floor((measured - grid) / q + 0.5) + grid
             U = min(max(K_P * (y_ref[k] - measured) + U_ff[k], -U_max), U_max)
             out["y"][k], out["U"][k] = measured, U
             out["p_A"][k], out["p_B"][k] = p_A + pressure_noise[0, k], p_B + pressure_noise[1, k]

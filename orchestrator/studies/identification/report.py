@@ -121,3 +121,32 @@ def plot_fit(outcome: FitOutcome, out: Path) -> list[Path]:
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def plot_coverage(coverage: dict, path: Path) -> Path:
+    """Each Monte Carlo fit's error over its interval's half-width on the truth's side, per
+    parameter: inside +-1 the interval covers the truth."""
+    names = coverage["parameters"]
+    fig, ax = plt.subplots(figsize=(1.3 * len(names) + 3, 4))
+    for i, name in enumerate(names):
+        truth = coverage["truth"][name]
+        errors = []
+        for row in coverage["rows"]:
+            entry = row["parameters"][name]
+            low, high = entry["ci95"]
+            value = entry["value"]
+            half = value - low if value > truth else high - value
+            errors.append((value - truth) / half if half > 0 else 0.0)
+        jitter = np.linspace(-0.2, 0.2, len(errors))
+        ax.plot(i + jitter, errors, "o", ms=3)
+        ax.text(i, 1.15, f"{coverage['coverage'][name]:.0%}", ha="center", fontsize=8)
+    ax.axhline(1.0, color="k", lw=0.8, ls="--")
+    ax.axhline(-1.0, color="k", lw=0.8, ls="--")
+    ax.set_xticks(range(len(names)), names)
+    ax.set_ylabel("(estimate - truth) / interval half-width")
+    ax.set_title(f"{coverage['fits']} seeded fits, {coverage['duration']:g} s programmes: "
+                 "inside +-1 the 95 % interval covers the truth (share above)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,101 @@
+"""``hydrocyl identify-study --out DIR``: the identification's Monte Carlo coverage of its
+intervals, the solver's error at the fit's tolerance, and the parallel Jacobian's speed-up
+(docs/identification.md)."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from hydrocyl.cli.identify import assignments, parse_names
+from hydrocyl.cli.sweep import make_executor, add_executor_options, option
+from hydrocyl.errors import UserError
+from hydrocyl.paths import DEFAULT_FMU
+from hydrocyl.studies.identification.coverage import run_coverage, timing, tolerance_check
+from hydrocyl.studies.identification.design import EXAMPLE_CYLINDER, PROGRAMME_DURATION
+from hydrocyl.studies.identification.fit import check_fitted
+from hydrocyl.studies.identification.report import plot_coverage
+from hydrocyl.studies.output_files import write_json
+from hydrocyl.studies.run import output_folder
+
+SEVEN = ",".join(EXAMPLE_CYLINDER)
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "identify-study", help="check the identification: coverage of its intervals, solver error, speed-up",
+        description="A seeded Monte Carlo of FITS fits to synthetic recordings of the example "
+        "cylinder (both programmes of hydrocyl experiment, DURATION each, noise seeds SEED, SEED+1, "
+        "...): how often each 95 %% interval covers the truth (OUT/coverage.json, OUT/coverage.png); "
+        "the solver's error at the fit's tolerance against the sensors' noise; and the full fit "
+        "of 8 s programmes with one Jacobian serial and parallel side by side (OUT/timing.json).")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--parameters", default=SEVEN, metavar="NAME,NAME,...",
+                        help=f"the fitted parameters (default: {SEVEN})")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
+                        help="a plant parameter of both the recordings and the fitted model other "
+                        "than plant.toml's default (e.g. friction_model=1); repeatable")
+    parser.add_argument("--fits", type=int, default=40, help="fits of the Monte Carlo (default: 40)")
+    parser.add_argument("--duration", type=float, default=2.0,
+                        help="each programme's duration in the Monte Carlo, s (default: 2)")
+    parser.add_argument("--seed", type=int, default=1, help="the first fit's noise seed (default: 1)")
+    parser.add_argument("--max-evaluations", type=int, default=60,
+                        help="the most residual evaluations of each fit (default: 60)")
+    parser.add_argument("--no-timing", action="store_true",
+                        help="only the Monte Carlo: no tolerance check, no timing of the full fit")
+    parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"the plant FMU (default: {DEFAULT_FMU})")
+    add_executor_options(parser)
+    parser.set_defaults(func=main)
+
+
+def main(args) -> int:
+    names = parse_names(args.parameters)
+    fixed = assignments("--set", args.settings)
+    check_fitted(names, {}, fixed)
+    unknown = [name for name in names if name not in EXAMPLE_CYLINDER]
+    if unknown:
+        raise UserError(f"--parameters: {unknown[0]!r} has no true value in the example cylinder "
+                        f"(the study fits some of {SEVEN})")
+    for name in ("--fits", "--duration", "--seed", "--max-evaluations"):
+        option(name, getattr(args, name[2:].replace("-", "_")))
+    if not Path(args.fmu).exists():
+        raise UserError(f"no FMU at {args.fmu} (build it with 'hydrocyl build-fmu')")
+    out = output_folder(args.out)
+    fmu = str(Path(args.fmu).resolve())
+    executor = make_executor(args)
+    from tqdm import tqdm
+    try:
+        print(f"identify-study: {args.fits} fits of {', '.join(names)} to {args.duration:g} s "
+              f"programmes on the {executor.label}")
+        with tqdm(total=args.fits, desc="coverage", unit="fit", disable=None) as bar:
+            coverage = run_coverage(names, fixed, args.fits, args.seed, args.duration, fmu, executor,
+                                    args.max_evaluations, bar)
+        write_json(coverage, out / "coverage.json")
+        plot_coverage(coverage, out / "coverage.png")
+        print(f"{coverage['converged']} of {args.fits} fits converged, {coverage['structure_flagged']} "
+              f"flagged; a true 95 % interval covers in {coverage['expected_range'][0]:.0%}-"
+              f"{coverage['expected_range'][1]:.0%} of {args.fits} fits about 95 % of the time")
+        for name, share in coverage["coverage"].items():
+            print(f"  {name}: the interval covers the truth in {share:.0%} of the fits")
+        print(f"wrote {out / 'coverage.json'}, {out / 'coverage.png'}")
+        if args.no_timing:
+            return 0
+        tolerance = tolerance_check(names, fixed, args.seed, PROGRAMME_DURATION, fmu)
+        for label, rtol in tolerance["rtol"].items():
+            print(f"solver at rtol {rtol:g} ({label.replace('_', ' ')}) against rtol "
+                  f"{tolerance['reference_rtol']:g}: largest difference over the noise level: "
+                  + ", ".join(f"{k} {v:.2g}" for k, v in tolerance["max_error_over_noise"][label].items()))
+        timed = timing(names, fixed, args.seed, PROGRAMME_DURATION, fmu, executor)
+        seconds = timed["jacobian_seconds"]
+        print(f"one Jacobian ({timed['jacobian_fmu_runs']} FMU runs of {PROGRAMME_DURATION:g} s): "
+              f"serial {seconds['serial']:.2f} s, parallel {seconds['parallel']:.2f} s on the "
+              f"{timed['parallel']}: speed-up {timed['speed_up']:.2f} (load average "
+              f"{timed['load_average_1min']['parallel']:.1f} on {os.cpu_count()} cores)")
+        print(f"the fit of {len(names)} parameters to {timed['experiments']} experiments of "
+              f"{PROGRAMME_DURATION:g} s: {timed['fit_seconds']:.1f} s, {timed['fit_fmu_runs']} FMU "
+              f"runs, {timed['fit_jacobians']} Jacobians, "
+              f"{'converged' if timed['converged'] else 'NOT converged'}")
+        write_json({"tolerance": tolerance, "timing": timed}, out / "timing.json")
+        print(f"wrote {out / 'timing.json'}")
+    finally:
+        executor.close()
+    return 0
