@@ -12,8 +12,8 @@ from hydrocyl.paths import DEFAULT_FMU
 from hydrocyl.studies.identification.data import FITTED_SIGNALS, noise_levels, read_experiment
 from hydrocyl.studies.identification.fit import FIT_RTOL, FitProblem, Fitter, check_fitted
 from hydrocyl.models.parameters import default_parameters
-from hydrocyl.studies.identification.report import (plot_fit, summary, write_scenario,
-                                                    write_summary)
+from hydrocyl.studies.identification.report import (interval_text, plot_fit, summary,
+                                                    write_scenario, write_summary)
 from hydrocyl.studies.identification.uncertainty import analyse
 from hydrocyl.studies.run import output_folder
 
@@ -130,7 +130,8 @@ def main(args) -> int:
           f"FMU runs, {outcome.seconds:.1f} s)")
     for name, entry in info["parameters"].items():
         low, high = entry["ci95"]
-        print(f"  {name} = {entry['value']:.6g} {entry['unit']}   95 %: [{low:.6g}, {high:.6g}]")
+        print(f"  {name} = {entry['value']:.6g} {entry['unit']}   95 %: "
+              f"{interval_text(entry['value'], low, high)}")
     for pair in info["poorly_identifiable"]:
         a, b = pair["parameters"]
         print(f"  poorly identifiable: {a} and {b}, correlation {pair['correlation']:+.3f}")

@@ -4,7 +4,9 @@ synthetic recordings the plant FMU makes under them.
 A programme is a position reference y_ref(t) and a valve-signal feed-forward U_ff(t); a local
 proportional controller on the measured position, U = clip(K_P (y_ref - y) + U_ff, +-U_max),
 computed every sample and held (a zero-order hold, as a controller's DAC holds it), keeps the
-piston inside the stroke. Two programmes of PROGRAMME_DURATION each:
+piston inside the stroke. U_ff holds the reference's velocity over the nominal valve speed
+(plant.toml's K_v sqrt(p_0 / 2) / A_A: the data sheet's, not the recorded cylinder's), so that
+the passes run at their speeds, not behind them. Two programmes of PROGRAMME_DURATION each:
 
 - ``passes``: slow constant-velocity passes both ways at PASS_SPEEDS (below and above the
   Stribeck velocity) with rests between them: the Stribeck curve F_C, F_S, v_s, and F_v;
@@ -55,23 +57,31 @@ class Programme:
     def reference(self, t: np.ndarray, y0: float) -> tuple[np.ndarray, np.ndarray]:
         """(y_ref, U_ff) at times ``t`` for a piston starting at ``y0``."""
         if self.name == "passes":
-            return y0 + _passes(t, self.duration), np.zeros_like(t)
+            offset, velocity = _passes(t, self.duration)
+            return y0 + offset, velocity / nominal_valve_speed()
         return y0 + _small_motions_and_steps(t, self.duration), _chirp(t, self.duration)
 
 
-def _passes(t: np.ndarray, duration: float) -> np.ndarray:
+def nominal_valve_speed() -> float:
+    """m/s per unit of U at plant.toml's values, with half the supply pressure across the orifice."""
+    nominal = default_parameters()
+    return nominal["K_v"] * math.sqrt(nominal["p_0"] / 2) / nominal["A_A"]
+
+
+def _passes(t: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray]:
     """Out and back at each speed of PASS_SPEEDS, a rest after each leg: the legs share the
-    time that the rests leave."""
+    time that the rests leave. The offset from the start and its velocity."""
     legs, rest = 2 * len(PASS_SPEEDS), REST_SHARE * duration
     leg = (duration - rest * (legs + 1)) / legs
-    offset = np.zeros_like(t)
+    offset, velocity = np.zeros_like(t), np.zeros_like(t)
     start = rest
     for speed in PASS_SPEEDS:
         for direction in (1.0, -1.0):
             local = np.clip(t - start, 0.0, leg)
             offset += direction * speed * local
+            velocity += np.where((t >= start) & (t < start + leg), direction * speed, 0.0)
             start += leg + rest
-    return offset
+    return offset, velocity
 
 
 def _small_motions_and_steps(t: np.ndarray, duration: float) -> np.ndarray:

@@ -15,6 +15,7 @@ identified.json::
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -61,6 +62,14 @@ def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict) -> 
             "executor": executor}
 
 
+def interval_text(value: float, low: float, high: float) -> str:
+    """``[low, high]`` with as many digits as tell them apart from ``value``."""
+    width = min(value - low, high - value)
+    digits = 6 if not (width > 0 and math.isfinite(width)) else max(6, 2 + math.ceil(
+        math.log10(abs(value) / width)) if value else 6)
+    return f"[{low:.{digits}g}, {high:.{digits}g}]"
+
+
 def write_summary(info: dict, out: Path) -> Path:
     write_json(info, out / JSON_NAME)
     return out / JSON_NAME
@@ -77,7 +86,8 @@ def write_scenario(info: dict, out: Path) -> Path:
     values = {name: entry["value"] for name, entry in info["parameters"].items()}
     for name, entry in info["parameters"].items():
         low, high = entry["ci95"]
-        lines.append(f"{name} = {entry['value']!r}  # {entry['unit']}, 95 %: [{low:.6g}, {high:.6g}]")
+        lines.append(f"{name} = {entry['value']!r}  # {entry['unit']}, 95 %: "
+                     f"{interval_text(entry['value'], low, high)}")
     for name, value in info["fixed"].items():
         lines.append(f"{name} = {float(value)!r}  # fixed in the fit")
     rough = [name for name in values if name in ROUGH_MODEL_PARAMETERS]
@@ -139,13 +149,13 @@ def plot_coverage(coverage: dict, path: Path) -> Path:
             errors.append((value - truth) / half if half > 0 else 0.0)
         jitter = np.linspace(-0.2, 0.2, len(errors))
         ax.plot(i + jitter, errors, "o", ms=3)
-        ax.text(i, 1.15, f"{coverage['coverage'][name]:.0%}", ha="center", fontsize=8)
     ax.axhline(1.0, color="k", lw=0.8, ls="--")
     ax.axhline(-1.0, color="k", lw=0.8, ls="--")
-    ax.set_xticks(range(len(names)), names)
+    ax.set_xticks(range(len(names)), [f"{name}\ncovers {coverage['coverage'][name]:.0%}"
+                                      for name in names])
     ax.set_ylabel("(estimate - truth) / interval half-width")
     ax.set_title(f"{coverage['fits']} seeded fits, {coverage['duration']:g} s programmes: "
-                 "inside +-1 the 95 % interval covers the truth (share above)", fontsize=9)
+                 "inside +-1 the 95 % interval covers the truth", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
