@@ -8,6 +8,7 @@ from pathlib import Path
 from hydrocyl.cli.sweep import add_executor_options, make_executor, option
 from hydrocyl.cosim.plant import INPUT_HOLDS
 from hydrocyl.errors import UserError
+from hydrocyl.models import ranges
 from hydrocyl.paths import DEFAULT_FMU
 from hydrocyl.studies.identification.data import FITTED_SIGNALS, noise_levels, read_experiment
 from hydrocyl.studies.identification.fit import FIT_RTOL, FitProblem, Fitter, check_fitted
@@ -91,7 +92,9 @@ def parse(args) -> tuple[list[str], dict, dict, dict]:
         if name not in FITTED_SIGNALS:
             raise UserError(f"--noise {name}: no fitted signal (signals: {', '.join(FITTED_SIGNALS)})")
         option("--noise", value)
-    option("plant.rtol", args.rtol)
+    wrong = ranges.PLANT["rtol"].problem(args.rtol)
+    if wrong:
+        raise UserError(f"--rtol {args.rtol!r} {wrong}")
     option("--max-evaluations", args.max_evaluations)
     return names, start, fixed, noise
 

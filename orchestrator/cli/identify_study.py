@@ -75,7 +75,10 @@ def main(args) -> int:
               f"flagged; a true 95 % interval covers in {coverage['expected_range'][0]:.0%}-"
               f"{coverage['expected_range'][1]:.0%} of {args.fits} fits about 95 % of the time")
         for name, share in coverage["coverage"].items():
-            print(f"  {name}: the interval covers the truth in {share:.0%} of the fits")
+            error = coverage["normalised_error"][name]
+            print(f"  {name}: the interval covers the truth in {share:.0%} of the fits; (estimate - "
+                  f"truth) / half-width: mean {error['mean']:+.2f}, sd {error['sd']:.2f} (a true "
+                  "95 % interval's: 0, 0.51)")
         print(f"wrote {out / 'coverage.json'}, {out / 'coverage.png'}")
         if args.no_timing:
             return 0

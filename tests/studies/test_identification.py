@@ -120,6 +120,7 @@ def test_the_coverage_study_counts_what_its_fits_cover(tmp_path):
             assert entry["covered"] == (low <= EXAMPLE_CYLINDER[name] <= high)
             covered.append(entry["covered"])
         assert coverage["coverage"][name] == sum(covered) / 3
+        assert coverage["normalised_error"][name]["sd"] > 0
     low, high = coverage["expected_range"]
     assert low < 0.95 < high == 1.0
     assert (out / "coverage.png").stat().st_size > 0

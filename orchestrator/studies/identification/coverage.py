@@ -83,6 +83,27 @@ def binomial_range(fits: int, p: float = 0.95) -> tuple[float, float]:
     return max(0.0, p - 1.959963984540054 * sd), min(1.0, p + 1.959963984540054 * sd)
 
 
+def normalised_errors(coverage: dict) -> dict[str, list[float]]:
+    """Each fit's (estimate - truth) over its interval's half-width on the truth's side, by
+    parameter: inside +-1 the interval covers the truth."""
+    errors = {}
+    for name in coverage["parameters"]:
+        truth, errors[name] = coverage["truth"][name], []
+        for row in coverage["rows"]:
+            entry = row["parameters"][name]
+            (low, high), value = entry["ci95"], entry["value"]
+            half = value - low if value > truth else high - value
+            errors[name].append((value - truth) / half if half > 0 else 0.0)
+    return errors
+
+
+def scatter(coverage: dict) -> dict:
+    """The normalised errors' mean and standard deviation by parameter; a true 95 % interval's
+    would be 0 and 1/1.96 = 0.51."""
+    return {name: {"mean": float(np.mean(e)), "sd": float(np.std(e))}
+            for name, e in normalised_errors(coverage).items()}
+
+
 def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu: str, executor,
                  max_evaluations: int, bar=None) -> dict:
     jobs = [CoverageJob(tuple(names), fixed, seed + i, duration, fmu, max_evaluations)
@@ -96,11 +117,12 @@ def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu:
             bar.update(1)
     rows.sort(key=lambda r: r["seed"])
     coverage = {name: sum(r["parameters"][name]["covered"] for r in rows) / len(rows) for name in names}
-    return {"fits": fits, "parameters": list(names), "fixed": fixed, "duration": duration, "seed": seed,
+    result = {"fits": fits, "parameters": list(names), "fixed": fixed, "duration": duration, "seed": seed,
             "truth": {name: EXAMPLE_CYLINDER[name] for name in names}, "coverage": coverage,
             "expected_range": list(binomial_range(fits)),
             "converged": sum(r["converged"] for r in rows),
             "structure_flagged": sum(r["structure_flagged"] for r in rows), "rows": rows}
+    return result | {"normalised_error": scatter(result)}
 
 
 def tolerance_check(names, fixed: dict, seed: int, duration: float, fmu: str) -> dict:

@@ -47,10 +47,6 @@ class Experiment:
     def rows(self) -> int:
         return len(self.U)
 
-    @property
-    def duration(self) -> float:
-        return (self.rows - 1) * self.step
-
 
 def _column(text: str) -> tuple[str, str]:
     name, _, unit = text.strip().partition(" [")

@@ -26,6 +26,7 @@ import numpy as np  # noqa: E402
 
 from hydrocyl.control.rough_model import ROUGH_MODEL_PARAMETERS  # noqa: E402
 from hydrocyl.models.parameters import units  # noqa: E402
+from hydrocyl.studies.identification.coverage import normalised_errors  # noqa: E402
 from hydrocyl.studies.identification.fit import FitOutcome  # noqa: E402
 from hydrocyl.studies.identification.uncertainty import CORRELATION_LIMIT  # noqa: E402
 from hydrocyl.studies.output_files import replacing, write_json  # noqa: E402
@@ -138,15 +139,7 @@ def plot_coverage(coverage: dict, path: Path) -> Path:
     parameter: inside +-1 the interval covers the truth."""
     names = coverage["parameters"]
     fig, ax = plt.subplots(figsize=(1.3 * len(names) + 3, 4))
-    for i, name in enumerate(names):
-        truth = coverage["truth"][name]
-        errors = []
-        for row in coverage["rows"]:
-            entry = row["parameters"][name]
-            low, high = entry["ci95"]
-            value = entry["value"]
-            half = value - low if value > truth else high - value
-            errors.append((value - truth) / half if half > 0 else 0.0)
+    for i, (name, errors) in enumerate(normalised_errors(coverage).items()):
         jitter = np.linspace(-0.2, 0.2, len(errors))
         ax.plot(i + jitter, errors, "o", ms=3)
     ax.axhline(1.0, color="k", lw=0.8, ls="--")
