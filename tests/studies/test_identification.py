@@ -89,8 +89,14 @@ def _check_schema(info: dict, names, recordings) -> None:
 
 
 def test_karnopp_data_fitted_with_lugre_is_flagged(tmp_path):
+    # started at the true values and given 6 evaluations to improve on them: LuGre data fit at
+    # once (the test above); Karnopp's cannot be fitted (a full fit drives F_C to its bound,
+    # minutes of FMU runs: docs/identification.md's example), the residual stays far above
+    # the noise
     recordings = experiment(tmp_path, "friction_model=2")
-    info = identify(tmp_path, recordings, SEVEN, "--workers", "2", "--no-plot")
+    starts = [f"--start={name}={EXAMPLE_CYLINDER[name]!r}" for name in SEVEN]
+    info = identify(tmp_path, recordings, SEVEN, "--workers", "2", "--no-plot",
+                    "--max-evaluations", "6", *starts)
     structure = info["structure"]
     assert structure["flagged"] and structure["worst"]["rms_over_noise"] > 3 * structure["limit"]
 
