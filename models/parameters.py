@@ -13,23 +13,13 @@ from hydrocyl.models.table import ModelTable, Relation, Variable
 
 PLANT_TABLE = Path(__file__).with_name("plant.toml")
 
-# The codes of the parameter friction_model (fmu_src/HydraulicCylinderLuGre/model.h
-# FrictionModel, docs/friction.md).
-FRICTION_MODELS = {0.0: "LuGre", 1.0: "Stribeck", 2.0: "Karnopp"}
-# The codes of the parameter solver (fmu_src/generic/solver.h SolverMethod, docs/stiff-solver.md).
-SOLVERS = {0.0: "Dormand-Prince", 1.0: "Rosenbrock"}
+PLANT = ModelTable(PLANT_TABLE, "plant")
 
-
-def _one_of(codes: dict[float, str]):
-    def check(value: float) -> str | None:
-        if value in codes:
-            return None
-        return "must be one of " + ", ".join(f"{code:g} ({label})" for code, label in codes.items())
-    return check
-
-
-PLANT = ModelTable(PLANT_TABLE, "plant", {"friction_model": _one_of(FRICTION_MODELS),
-                                          "solver": _one_of(SOLVERS)})
+# The values of the Enumeration parameters friction_model (fmu_src/HydraulicCylinderLuGre/model.h
+# FrictionModel, docs/friction.md) and solver (fmu_src/generic/solver.h SolverMethod,
+# docs/stiff-solver.md), from the table's enumerations: value -> item name.
+FRICTION_MODELS = {value: name for name, value in PLANT.enumerations["FrictionModel"].items}
+SOLVERS = {value: name for name, value in PLANT.enumerations["SolverMethod"].items}
 
 
 def plant_variables() -> tuple[Variable, ...]:
@@ -79,10 +69,20 @@ def check_parameters(values: dict[str, float]) -> None:
     that the Rosenbrock solver is not asked to locate Karnopp's state events.
     """
     PLANT.check_parameters(values)
-    merged = default_parameters() | values
-    if merged["solver"] == 1.0 and merged["friction_model"] == 2.0:
+    merged = default_parameters() | {name: parameter_value(name, value)
+                                     for name, value in values.items()}
+    if SOLVERS[merged["solver"]] == "Rosenbrock" and FRICTION_MODELS[merged["friction_model"]] \
+            == "Karnopp":
         raise ValueError("plant parameter solver = 1 (Rosenbrock) does not locate the state "
-                         "events of friction_model = 2 (Karnopp): use solver = 0")
+                         "events of friction_model = 2 (Karnopp): use solver = 0 "
+                         "(Dormand-Prince)")
+
+
+def parameter_value(name: str, value):
+    """The value of the plant parameter ``name`` as the FMU holds it: an Enumeration's item name
+    (``"Karnopp"``) or value (``2``, ``2.0``) -> the value (2); a Real's as given
+    (ModelTable.parameter_value)."""
+    return PLANT.parameter_value(name, value)
 
 
 def state_scale_expressions() -> dict[str, str]:

@@ -4,7 +4,9 @@ One table, ``RANGES``, keyed by the dotted key as written in the files (``contro
 ``plant.m``, ``random.samples``) or by the option (``--workers``). The scenario and sweep
 checks, the controller's settings and the commands look a value up here (``problem``), so a value
 outside is refused before any work with one line naming the key, the range and why; the docs
-quote this table and a test compares them. A key of the rough model (``rough_model.m``) has the
+quote this table and a test compares them. The plant's discrete parameters (its Enumerations
+friction_model and solver) have no range: they take the values or item names of their table. A
+key of the rough model (``rough_model.m``) has the
 plant's range (``plant.m``). A new setting gets its line here; ``tests/models/test_ranges.py``
 fails for a key the loader accepts without one.
 
@@ -111,10 +113,8 @@ PLANT = {
     "z_start": Range(-1.0, 1.0, "m"),
     "rtol": Range(1e-15, 0.1, "1", "the solver's relative tolerance"),
     "atol": Range(1e-20, 0.1, "1", "relative to each state's scale"),
-    "friction_model": Range(0.0, 2.0, "1", "a code: 0 LuGre, 1 Stribeck, 2 Karnopp"),
     "v_reg": Range(1e-12, 1.0, "m/s"),
     "dv_stick": Range(1e-12, 1.0, "m/s"),
-    "solver": Range(0.0, 1.0, "1", "a code: 0 Dormand-Prince, 1 Rosenbrock"),
     "dp_reg": Range(0.0, _PRESSURE, "Pa"),
 }
 

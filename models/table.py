@@ -7,16 +7,19 @@ generated from it (``hydrocyl.fmu``); a model's Python side reads its defaults f
 from __future__ import annotations
 
 import ast
+import dataclasses
 import math
 import operator
 import tomllib
-from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-# The checks every model's parameters may name (fmu_src/generic/variables.c has their C).
+# The checks every model's Real parameters may name (fmu_src/generic/variables.c has their C).
 GENERIC_CHECKS = ("positive", "non_negative", "finite")
+# The types of a parameter besides Real (a parameter's ``type``: one of these or the name of an
+# ``[enumeration.NAME]`` table of the model): whole numbers and true/false, ints in the C code.
+DISCRETE_TYPES = ("Integer", "Boolean")
 # The comparison operators a relation may use, with the words of its error message.
 RELATION_PHRASES = {">": "must exceed", ">=": "must be at least", "<": "must be below",
                     "<=": "must not exceed"}
@@ -30,19 +33,81 @@ class Variable:
     """One FMI variable of a model.
 
     causality is ``"output"``, ``"input"`` or ``"parameter"``; ``start`` is the default (None for
-    outputs); ``check`` says what initialization demands of a parameter; ``state`` marks the
+    outputs); ``check`` says what initialization demands of a Real parameter; ``state`` marks the
     outputs that are continuous states (the state vector holds them in table order).
+
+    ``type`` is FMI's: ``"Real"``, ``"Integer"``, ``"Boolean"`` or ``"Enumeration"`` (the last
+    three parameters only, their start an int, a bool and an item's value); an Enumeration's
+    ``declared_type`` names its type and ``items`` are its (name, value) pairs; an Integer's
+    ``minimum`` and ``maximum`` bound it where given.
     """
 
     name: str
     causality: str
-    unit: str
+    unit: str | None  # (None: a discrete parameter, which has no unit)
     description: str
     start: float | None = None
     check: str | None = None
     source: str | None = None
     state: bool = False
     derivative_of: str | None = None
+    type: str = "Real"
+    declared_type: str | None = None
+    items: tuple[tuple[str, int], ...] = ()
+    minimum: int | None = None
+    maximum: int | None = None
+
+    @property
+    def discrete(self) -> bool:
+        """An Integer, Boolean or Enumeration (an int in the C code), not a Real."""
+        return self.type != "Real"
+
+    def allowed(self) -> str:
+        """What a discrete parameter may be, in words: ``0 (LuGre), 1 (Stribeck) or 2
+        (Karnopp)``, ``true or false``, ``an integer in [1, 8]``."""
+        if self.type == "Enumeration":
+            texts = [f"{value} ({name})" for name, value in self.items]
+            return ", ".join(texts[:-1]) + " or " + texts[-1] if len(texts) > 1 else texts[0]
+        if self.type == "Boolean":
+            return "true or false"
+        low = "-inf" if self.minimum is None else self.minimum
+        high = "inf" if self.maximum is None else self.maximum
+        return f"an integer in [{low}, {high}]"
+
+    def value_of(self, value):
+        """``value`` as this discrete parameter holds it (an Enumeration: an item's name or
+        value, given as an int or a float of a whole number -> the item's value; an Integer: a
+        whole number -> an int; a Boolean: true or false), or ValueError saying what is
+        allowed."""
+        if self.type == "Boolean":
+            if isinstance(value, bool):
+                return value
+            raise ValueError(f"must be true or false, not {value!r}")
+        if self.type == "Enumeration" and isinstance(value, str):
+            names = dict(self.items)
+            if value in names:
+                return names[value]
+            raise ValueError(f"must be one of {', '.join(names)} (or their values "
+                             f"{self.allowed()}), not {value!r}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                math.isfinite(value) and float(value).is_integer()):
+            raise ValueError(f"must be {self.allowed()}, not {value!r}")
+        number = int(value)
+        if self.type == "Enumeration" and number not in dict(self.items).values():
+            raise ValueError(f"must be {self.allowed()}, not {value!r}")
+        if ((self.minimum is not None and number < self.minimum)
+                or (self.maximum is not None and number > self.maximum)):
+            raise ValueError(f"must be {self.allowed()}, not {value!r}")
+        return number
+
+
+@dataclass(frozen=True)
+class Enumeration:
+    """An ``[enumeration.NAME]`` type of the table: its items' (name, value) pairs in order."""
+
+    name: str
+    description: str
+    items: tuple[tuple[str, int], ...]
 
 
 @dataclass(frozen=True)
@@ -79,16 +144,12 @@ def derivative_unit(unit: str) -> str:
 
 
 class ModelTable:
-    """The table at ``path``; ``label`` names the model in messages ("plant parameter m = ...").
-    ``model_checks``: the checks of the model's own besides GENERIC_CHECKS (their C is in the
-    model's model.h), each a function of a value that returns what is wrong with it or None."""
+    """The table at ``path``; ``label`` names the model in messages ("plant parameter m = ...")."""
 
-    def __init__(self, path: Path, label: str,
-                 model_checks: dict[str, Callable[[float], str | None]] | None = None):
+    def __init__(self, path: Path, label: str):
         self.path = Path(path)
         self.label = label
-        self.model_checks = dict(model_checks or {})
-        self.checks = GENERIC_CHECKS + tuple(self.model_checks)
+        self.checks = GENERIC_CHECKS
 
     def __repr__(self) -> str:
         return f"ModelTable({str(self.path)!r})"
@@ -140,13 +201,53 @@ class ModelTable:
             variables.append(Variable(name, "input", entry["unit"], entry["description"],
                                       start=float(entry["start"])))
         for name, entry in table.get("parameter", {}).items():
+            variables.append(self._parameter(name, entry))
+        return tuple(variables)
+
+    @cached_property
+    def enumerations(self) -> dict[str, Enumeration]:
+        """The ``[enumeration.NAME]`` types by NAME, in table order."""
+        result = {}
+        for type_name, entry in self._table.get("enumeration", {}).items():
+            items = tuple(entry["items"].items())
+            values = [value for _, value in items]
+            if not items or any(isinstance(v, bool) or not isinstance(v, int)
+                                or not -2**31 <= v < 2**31 for v in values) \
+                    or len(set(values)) != len(values):
+                raise ValueError(f"{self.path}: enumeration {type_name}: items must map names "
+                                 "to distinct 32-bit integers")
+            result[type_name] = Enumeration(type_name, entry["description"], items)
+        return result
+
+    def _parameter(self, name: str, entry: dict) -> Variable:
+        kind = entry.get("type", "Real")
+        common = dict(name=name, causality="parameter", description=entry["description"],
+                      source=entry["source"])
+        if kind == "Real":
             if entry["check"] not in self.checks:
                 raise ValueError(f"{self.path}: parameter {name}: unknown check "
                                  f"{entry['check']!r}")
-            variables.append(Variable(name, "parameter", entry["unit"], entry["description"],
-                                      start=float(entry["value"]), check=entry["check"],
-                                      source=entry["source"]))
-        return tuple(variables)
+            return Variable(**common, unit=entry["unit"], start=float(entry["value"]),
+                            check=entry["check"])
+        if "unit" in entry or "check" in entry:
+            raise ValueError(f"{self.path}: parameter {name}: a parameter of type {kind} has no "
+                             "unit and no check (its type says what it may be)")
+        common["unit"] = None
+        if kind in self.enumerations:
+            variable = Variable(**common, type="Enumeration", declared_type=kind,
+                                items=self.enumerations[kind].items)
+        elif kind in DISCRETE_TYPES:
+            variable = Variable(**common, type=kind, minimum=entry.get("min"),
+                                maximum=entry.get("max"))
+        else:
+            raise ValueError(f"{self.path}: parameter {name}: unknown type {kind!r} (Real, "
+                             f"{', '.join(DISCRETE_TYPES)} or an enumeration of the table: "
+                             f"{', '.join(self.enumerations) or 'none'})")
+        try:
+            start = variable.value_of(entry["value"])
+        except ValueError as error:
+            raise ValueError(f"{self.path}: parameter {name}: value {error}") from None
+        return dataclasses.replace(variable, start=start)
 
     @cached_property
     def derivative_variables(self) -> tuple[Variable, ...]:
@@ -188,7 +289,8 @@ class ModelTable:
         return tuple(result)
 
     def default_parameters(self) -> dict[str, float]:
-        """Default value of every parameter, by FMI name (SI units)."""
+        """Default value of every parameter, by FMI name (SI units; a discrete parameter's as
+        Variable.start)."""
         return {v.name: v.start for v in self.variables if v.causality == "parameter"}
 
     def output_names(self) -> tuple[str, ...]:
@@ -202,15 +304,37 @@ class ModelTable:
         """Unit of every variable, by FMI name."""
         return {v.name: v.unit for v in self.variables}
 
+    def parameter(self, name: str) -> Variable:
+        """The parameter called ``name``; ValueError for an unknown one."""
+        for variable in self.variables:
+            if variable.causality == "parameter" and variable.name == name:
+                return variable
+        raise ValueError(f"unknown {self.label} parameter {name!r}")
+
+    def parameter_value(self, name: str, value):
+        """``value`` of the parameter ``name`` as the FMU and the model's Python side hold it:
+        a discrete parameter's through Variable.value_of (an Enumeration's item name -> its
+        value), a Real's as given; ValueError naming the parameter."""
+        variable = self.parameter(name)
+        if not variable.discrete:
+            return value
+        try:
+            return variable.value_of(value)
+        except ValueError as error:
+            raise ValueError(f"{self.label} parameter {name} {error}") from None
+
     def check_parameters(self, values: dict[str, float]) -> None:
         """Raise ValueError naming the first parameter in ``values`` that is unknown, not finite
-        or violates its check; then the first relation that is not about a start value (those
-        are the FMU's to check at initialization) and fails on the defaults updated by
-        ``values``."""
+        or violates its check (a discrete one: is not one of its values, parameter_value); then
+        the first relation that is not about a start value (those are the FMU's to check at
+        initialization) and fails on the defaults updated by ``values``."""
         known = {v.name: v for v in self.variables if v.causality == "parameter"}
         for name, value in values.items():
             if name not in known:
                 raise ValueError(f"unknown {self.label} parameter {name!r}")
+            if known[name].discrete:
+                self.parameter_value(name, value)
+                continue
             check = known[name].check
             if not math.isfinite(value):
                 raise ValueError(f"{self.label} parameter {name} = {value} is not finite")
@@ -218,10 +342,8 @@ class ModelTable:
                 raise ValueError(f"{self.label} parameter {name} = {value} must be positive")
             if check == "non_negative" and not value >= 0:
                 raise ValueError(f"{self.label} parameter {name} = {value} must not be negative")
-            problem = self.model_checks[check](value) if check in self.model_checks else None
-            if problem:
-                raise ValueError(f"{self.label} parameter {name} = {value} {problem}")
-        merged = self.default_parameters() | values
+        merged = self.default_parameters() | {
+            name: self.parameter_value(name, value) for name, value in values.items()}
         for relation in self.relations:
             if not relation.start and not relation.holds(merged):
                 raise ValueError(f"{self.label} parameters: {relation.message(merged)}")

@@ -21,6 +21,7 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
                        fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
                        free)
 
+from hydrocyl.cosim.plant import set_parameters
 from hydrocyl.fmu.build import build_fmu
 from hydrocyl.models.parameters import output_names
 from hydrocyl.paths import DEFAULT_FMU, PLANT_IDENTIFIER
@@ -105,8 +106,8 @@ class Plant:
         return self
 
     def set(self, **values: float) -> None:
-        if values:
-            self.fmu.setReal([self.vr[name] for name in values], list(values.values()))
+        """Set variables by their FMI types (an Enumeration by item name or value)."""
+        set_parameters(self.fmu, {v.name: v for v in model_description().modelVariables}, values)
 
     def get(self, *names: str) -> list[float]:
         return self.fmu.getReal([self.vr[name] for name in names or OUTPUTS])

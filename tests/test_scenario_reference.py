@@ -105,9 +105,13 @@ def test_the_defaults_are_the_codes(heading, cls):
 def test_the_plant_table_has_the_units_and_defaults_of_plant_toml():
     for key, (_, unit, default, allowed, _) in rows_by_key("`[plant]`").items():
         variable = PLANT[key]
-        assert unit == variable.unit, key
-        assert default_of([key, unit, default]) == variable.start, key
+        assert unit == (variable.unit or ""), key
+        names = {value: name for name, value in variable.items}   # (an Enumeration's items)
+        assert default_of([key, unit, default]) == names.get(variable.start, variable.start), key
         assert (allowed == "refused") == (key in ("y_start", "v_start", "z_start")), key
+        if variable.type == "Enumeration":
+            assert re.findall(r'`"([\w-]+)"`', allowed) == list(names.values()), key
+            assert allowed.endswith(f"{', '.join(map(str, names))})"), key
 
 
 @pytest.mark.parametrize("heading", PREFIXES)

@@ -29,8 +29,8 @@ typedef struct {
 } Rates;
 
 static FrictionModel friction_model(const ModelVariables *p) {
-    return p->friction_model == 1.0 ? FRICTION_STRIBECK
-         : p->friction_model == 2.0 ? FRICTION_KARNOPP : FRICTION_LUGRE;
+    return p->friction_model == FRICTION_STRIBECK ? FRICTION_STRIBECK
+         : p->friction_model == FRICTION_KARNOPP ? FRICTION_KARNOPP : FRICTION_LUGRE;
 }
 
 static double end_stop_force(const ModelVariables *p, double y, double v, int *active) {

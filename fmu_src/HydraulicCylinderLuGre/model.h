@@ -8,17 +8,14 @@
 
 #include "model_variables.h"
 
-/* The codes of the parameter friction_model (docs/friction.md). */
+/* The values of the Enumeration parameter friction_model, the items of plant.toml's
+   enumeration FrictionModel (docs/friction.md). */
 typedef enum {
     FRICTION_LUGRE = 0,    /* eqs. 12-13, bristle state z */
     FRICTION_STRIBECK = 1, /* static: g(v) tanh(v / v_reg) + F_v v (Broecker and Lemmen) */
     FRICTION_KARNOPP = 2   /* stick model: v = a = 0 held inside |v| < dv_stick until the net
                               force exceeds F_C + F_S, else g(v) sgn(v) + F_v v */
 } FrictionModel;
-
-/* The check of plant.toml's "friction_model" kind, used by the FMI layer's parameter check. */
-#define CHECK_friction_model(x) ((x) == 0.0 || (x) == 1.0 || (x) == 2.0)
-#define CHECK_friction_model_TEXT "0 (LuGre), 1 (static Stribeck) or 2 (Karnopp stick)"
 
 /* Karnopp's piston may pass through the stick band and out within one solver step: the embedded
    solver also looks for a sign change of v inside each step (model_interface.h, state events). */

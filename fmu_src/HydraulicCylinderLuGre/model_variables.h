@@ -3,7 +3,7 @@
 #define MODEL_VARIABLES_H
 
 /* hash of the table below: changes with the interface */
-#define MODEL_GUID "{7bfe12e8-9fd8-ee90-1a4f-b7ac1f2ccb46}"
+#define MODEL_GUID "{5e02e1a4-68fe-600b-e95f-7346be379116}"
 
 /* X(name, value_reference) */
 #define MODEL_OUTPUTS(X) \
@@ -21,8 +21,8 @@
     X(U, 9, 0.0) \
     X(F_d, 10, 0.0) \
 
-/* X(name, value_reference, default, check): check is one of
-   CHECK_positive, CHECK_non_negative, CHECK_finite, CHECK_friction_model, CHECK_solver */
+/* The Real parameters: X(name, value_reference, default, check), check one of
+   CHECK_positive, CHECK_non_negative, CHECK_finite */
 #define MODEL_PARAMETERS(X) \
     X(m, 11, 50.0, CHECK_positive) \
     X(A_A, 12, 0.00196, CHECK_positive) \
@@ -51,11 +51,25 @@
     X(z_start, 35, 0.0, CHECK_finite) \
     X(rtol, 36, 1e-06, CHECK_positive) \
     X(atol, 37, 1e-08, CHECK_positive) \
-    X(friction_model, 38, 0.0, CHECK_friction_model) \
     X(v_reg, 39, 0.0001, CHECK_positive) \
     X(dv_stick, 40, 0.0001, CHECK_positive) \
-    X(solver, 41, 0.0, CHECK_solver) \
     X(dp_reg, 42, 0.0, CHECK_non_negative) \
+
+/* The Integer, Boolean and Enumeration parameters, ints in ModelVariables (an
+   Enumeration holds its item's value, a Boolean 0 or 1): X(name, value_reference,
+   default, type), type one of TYPE_INTEGER, TYPE_BOOLEAN, TYPE_ENUMERATION */
+#define MODEL_DISCRETE_PARAMETERS(X) \
+    X(friction_model, 38, 0, TYPE_ENUMERATION) \
+    X(solver, 41, 0, TYPE_ENUMERATION) \
+
+/* The values each of them may take: ALLOWED_<name>(x), and in words; the values
+   the dependency probe (dependencies.c) visits */
+#define ALLOWED_friction_model(x) ((x) == 0 || (x) == 1 || (x) == 2)
+#define ALLOWED_friction_model_TEXT "0 (LuGre), 1 (Stribeck) or 2 (Karnopp)"
+#define PROBE_VALUES_friction_model { 0, 1, 2 }
+#define ALLOWED_solver(x) ((x) == 0 || (x) == 1)
+#define ALLOWED_solver_TEXT "0 (Dormand-Prince) or 1 (Rosenbrock)"
+#define PROBE_VALUES_solver { 0, 1 }
 
 /* Everything the equations read besides the state and the model's memory: the
    parameters and the inputs */
@@ -87,11 +101,11 @@ typedef struct {
     double z_start;
     double rtol;
     double atol;
-    double friction_model;
     double v_reg;
     double dv_stick;
-    double solver;
     double dp_reg;
+    int friction_model;
+    int solver;
     double U;
     double F_d;
 } ModelVariables;

@@ -13,7 +13,10 @@
  * result depends on it when the result moves at any point where it is finite before and after.
  * A variable the equations do not read leaves every result bit for bit the same. The model's
  * memory (model_update_discrete_state) takes pseudo-random values in [-1, 1) of a stream of its
- * own at each point, so that an output reading it shows its other dependencies too. */
+ * own at each point, so that an output reading it shows its other dependencies too. A discrete
+ * parameter (Integer, Boolean, Enumeration) takes one of its PROBE_VALUES (model_variables.h),
+ * drawn from a third stream, at each point, and is moved to the next of them, so that every
+ * branch it chooses (every friction model, say) is visited. */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -29,9 +32,13 @@
 #define COUNT_PARAMETER(name, vr, start, check) + 1
 #define STATE_NAME(index, name, vr, unit, derivative_vr) #name,
 
-enum { N_KNOWNS = 0 MODEL_INPUTS(COUNT_INPUT) MODEL_PARAMETERS(COUNT_PARAMETER) };
-/* what a result may depend on: the states, then the knowns */
-#define N_VARIABLES (N_STATES + N_KNOWNS)
+#define KNOWN_DISCRETE(name, vr, start, type) vr,
+#define COUNT_DISCRETE(name, vr, start, type) + 1
+
+enum { N_KNOWNS = 0 MODEL_INPUTS(COUNT_INPUT) MODEL_PARAMETERS(COUNT_PARAMETER),
+       N_DISCRETE = 0 MODEL_DISCRETE_PARAMETERS(COUNT_DISCRETE) };
+/* what a result may depend on: the states, then the Real knowns, then the discrete ones */
+#define N_VARIABLES (N_STATES + N_KNOWNS + N_DISCRETE)
 #define VARIABLES_LENGTH AT_LEAST_ONE(N_VARIABLES)
 
 typedef struct {
@@ -79,6 +86,7 @@ static void record(const Results *base, const Results *after, int variable,
     }
 }
 
+/* (knowns: the Real ones, then the discrete ones) */
 static void print(const char *kind, const char *name, const unsigned char depends[],
                   const char *const state_names[], const unsigned int knowns[]) {
     int j;
@@ -89,14 +97,27 @@ static void print(const char *kind, const char *name, const unsigned char depend
     printf("\n");
 }
 
+/* The probe values of each discrete parameter (each list ends with an entry of no meaning). */
+#define DISCRETE_VALUES(name, vr, start, type) \
+    static const int values_##name[] = PROBE_VALUES_##name;
+MODEL_DISCRETE_PARAMETERS(DISCRETE_VALUES)
+#define DISCRETE_LIST(name, vr, start, type) values_##name,
+#define DISCRETE_COUNT(name, vr, start, type) (int)(sizeof values_##name / sizeof(int)),
+static const int *const discrete_values[N_DISCRETE + 1] = {
+    MODEL_DISCRETE_PARAMETERS(DISCRETE_LIST) NULL };
+static const int discrete_counts[N_DISCRETE + 1] = { MODEL_DISCRETE_PARAMETERS(DISCRETE_COUNT) 0 };
+
 int main(void) {
     /* (each list ends with an entry of no meaning: C has no empty initializer) */
-    const unsigned int knowns[N_KNOWNS + 1] = { MODEL_INPUTS(KNOWN_INPUT)
-                                                MODEL_PARAMETERS(KNOWN_PARAMETER) 0 };
+    const unsigned int knowns[N_KNOWNS + N_DISCRETE + 1] = {
+        MODEL_INPUTS(KNOWN_INPUT) MODEL_PARAMETERS(KNOWN_PARAMETER)
+        MODEL_DISCRETE_PARAMETERS(KNOWN_DISCRETE) 0 };
+    int chosen[N_DISCRETE + 1];
     const char *const state_names[N_STATES + 1] = { MODEL_STATES(STATE_NAME) NULL };
     static unsigned char outputs[OUTPUTS_LENGTH][VARIABLES_LENGTH],
         start[STATES_LENGTH][VARIABLES_LENGTH], derivatives[STATES_LENGTH][VARIABLES_LENGTH];
-    uint64_t seed = 0x9E3779B97F4A7C15ULL, memory_seed = 0xD1B54A32D192ED03ULL;
+    uint64_t seed = 0x9E3779B97F4A7C15ULL, memory_seed = 0xD1B54A32D192ED03ULL,
+             discrete_seed = 0x94D049BB133111EBULL;
     int sample, i, j;
 
     for (sample = 0; sample < SAMPLES; sample++) {
@@ -107,6 +128,10 @@ int main(void) {
         for (j = 0; j < N_KNOWNS; j++) {
             double *value = settable_value(&v, knowns[j]);
             *value = *value != 0.0 ? *value * (0.5 + uniform(&seed)) : 2.0 * uniform(&seed) - 1.0;
+        }
+        for (j = 0; j < N_DISCRETE; j++) {
+            chosen[j] = (int)(uniform(&discrete_seed) * discrete_counts[j]);
+            *settable_discrete(&v, knowns[N_KNOWNS + j]) = discrete_values[j][chosen[j]];
         }
         model_state_scales(&v, scale);
         for (i = 0; i < N_STATES; i++) x[i] = scale[i] * (2.4 * uniform(&seed) - 1.2);
@@ -125,6 +150,14 @@ int main(void) {
             *value = moved(*value);
             evaluate(&w, x, memory, &after);
             record(&base, &after, N_STATES + j, outputs, start, derivatives);
+        }
+        for (j = 0; j < N_DISCRETE; j++) {
+            if (discrete_counts[j] < 2) continue;
+            w = v;
+            *settable_discrete(&w, knowns[N_KNOWNS + j])
+                = discrete_values[j][(chosen[j] + 1) % discrete_counts[j]];
+            evaluate(&w, x, memory, &after);
+            record(&base, &after, N_STATES + N_KNOWNS + j, outputs, start, derivatives);
         }
     }
 #define PRINT_OUTPUT(name, vr) print("output", #name, outputs[OUTPUT_##name], state_names, knowns);

@@ -98,7 +98,13 @@ static const InstanceVersion FMI2 = {
     .state_argument = "FMUstate",
     .serial_magic = "fmi2FMU",
     .foreign_state_note = "guid " MODEL_GUID ", format " FMU_STATE_TEXT(FMU_STATE_SERIAL_FORMAT),
+    .type_names = { "Real", "Integer", "Boolean", "Enumeration" },
+    .type_functions = { "fmi2GetReal and fmi2SetReal", "fmi2GetInteger and fmi2SetInteger",
+                        "fmi2GetBoolean and fmi2SetBoolean", "fmi2GetInteger and fmi2SetInteger" },
 };
+
+/* fmi2GetInteger and fmi2SetInteger serve FMI 2.0's Integer and Enumeration variables. */
+#define INTEGER_TYPES (TYPE_MASK(TYPE_INTEGER) | TYPE_MASK(TYPE_ENUMERATION))
 
 #define BEGIN(allowed_modes, function) \
     Instance *inst = instance_begin(c, allowed_modes, function); \
@@ -233,8 +239,12 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             derivatives_known = 1;
             value[i] = derivatives[derivative_index(vr[i])];
             break;
-        case KIND_INPUT:
-        case KIND_PARAMETER: value[i] = *settable_value(&inst->sim.variables, vr[i]); break;
+        case KIND_PARAMETER:
+            if (!instance_has_type(inst, vr[i], TYPE_MASK(TYPE_REAL), "fmi2GetReal"))
+                return fmi2Error;
+            value[i] = *settable_value(&inst->sim.variables, vr[i]);
+            break;
+        case KIND_INPUT: value[i] = *settable_value(&inst->sim.variables, vr[i]); break;
         case KIND_UNKNOWN:
             return fail(inst, "fmi2GetReal: unknown value reference %u", (unsigned)vr[i]);
         }
@@ -257,6 +267,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             return fail(inst, "fmi2SetReal: %s is an output and cannot be set", name);
         if (kind == KIND_DERIVATIVE)
             return fail(inst, "fmi2SetReal: %s is a state derivative and cannot be set", name);
+        if (!instance_has_type(inst, vr[i], TYPE_MASK(TYPE_REAL), "fmi2SetReal"))
+            return fmi2Error;
         if (kind == KIND_PARAMETER && !(inst->mode & MASK_SET_PARAMETER))
             return fail(inst, "fmi2SetReal: parameter %s has variability fixed and can only be "
                         "set before fmi2ExitInitializationMode", name);
@@ -267,26 +279,59 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     return fmi2OK;
 }
 
-/* This FMU has Real variables only. */
+/* The discrete parameters (the model's Integer, Boolean and Enumeration variables). */
+static fmi2Status get_discrete(fmi2Component c, int types, const char *function,
+                               const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
+    size_t i;
+    BEGIN(MASK_GET, function);
+    REQUIRE_ARRAYS(vr, nvr, value, function);
+    for (i = 0; i < nvr; i++) {
+        if (!instance_has_type(inst, vr[i], types, function)) return fmi2Error;
+        value[i] = *settable_discrete(&inst->sim.variables, vr[i]);
+    }
+    return fmi2OK;
+}
+
+/* (fmi2Boolean is an fmi2Integer; a Boolean is stored as 0 or 1, anything but fmi2False true) */
+static fmi2Status set_discrete(fmi2Component c, int types, const char *function,
+                               const fmi2ValueReference vr[], size_t nvr,
+                               const fmi2Integer value[]) {
+    size_t i;
+    BEGIN(MASK_SET, function);
+    REQUIRE_ARRAYS(vr, nvr, value, function);
+    /* check every value first, so that a rejected call changes nothing */
+    for (i = 0; i < nvr; i++) {
+        const long long given = types == TYPE_MASK(TYPE_BOOLEAN) ? value[i] != fmi2False
+                                                                  : value[i];
+        if (!instance_has_type(inst, vr[i], types, function)) return fmi2Error;
+        if (instance_check_discrete_set(inst, vr[i], given, MASK_SET_PARAMETER,
+                                        "fmi2ExitInitializationMode", function) != fmi2OK)
+            return fmi2Error;
+    }
+    for (i = 0; i < nvr; i++)
+        *settable_discrete(&inst->sim.variables, vr[i])
+            = types == TYPE_MASK(TYPE_BOOLEAN) ? value[i] != fmi2False : value[i];
+    return fmi2OK;
+}
+
+/* The FMU has no String variables: any value reference is unknown or of another type. */
 static fmi2Status no_such_variables(fmi2Component c, int allowed_modes, const char *function,
                                     const fmi2ValueReference vr[], size_t nvr,
                                     const void *values) {
     BEGIN(allowed_modes, function);
     REQUIRE_ARRAYS(vr, nvr, values, function);
-    if (nvr > 0)
-        return fail(inst, "%s: unknown value reference %u (the FMU has Real variables only)",
-                    function, (unsigned)vr[0]);
+    if (nvr > 0 && !instance_has_type(inst, vr[0], 0, function)) return fmi2Error;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
-    return no_such_variables(c, MASK_GET, "fmi2GetInteger", vr, nvr, value);
+    return get_discrete(c, INTEGER_TYPES, "fmi2GetInteger", vr, nvr, value);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
-    return no_such_variables(c, MASK_GET, "fmi2GetBoolean", vr, nvr, value);
+    return get_discrete(c, TYPE_MASK(TYPE_BOOLEAN), "fmi2GetBoolean", vr, nvr, value);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -296,12 +341,12 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
-    return no_such_variables(c, MASK_SET, "fmi2SetInteger", vr, nvr, value);
+    return set_discrete(c, INTEGER_TYPES, "fmi2SetInteger", vr, nvr, value);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
-    return no_such_variables(c, MASK_SET, "fmi2SetBoolean", vr, nvr, value);
+    return set_discrete(c, TYPE_MASK(TYPE_BOOLEAN), "fmi2SetBoolean", vr, nvr, value);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,

@@ -113,6 +113,9 @@ static const InstanceVersion FMI3 = {
     .state_argument = "FMUState",
     .serial_magic = "fmi3FMU",
     .foreign_state_note = "instantiationToken " MODEL_GUID,
+    .type_names = { "Float64", "Int32", "Boolean", "Enumeration" },
+    .type_functions = { "fmi3GetFloat64 and fmi3SetFloat64", "fmi3GetInt32 and fmi3SetInt32",
+                        "fmi3GetBoolean and fmi3SetBoolean", "fmi3GetInt64 and fmi3SetInt64" },
 };
 
 #define BEGIN(allowed_modes, function) \
@@ -325,8 +328,12 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
             derivatives_known = 1;
             values[i] = derivatives[derivative_index(vr)];
             break;
-        case KIND_INPUT:
-        case KIND_PARAMETER: values[i] = *settable_value(&sim->variables, vr); break;
+        case KIND_PARAMETER:
+            if (!instance_has_type(inst, vr, TYPE_MASK(TYPE_REAL), "fmi3GetFloat64"))
+                return fmi3Error;
+            values[i] = *settable_value(&sim->variables, vr);
+            break;
+        case KIND_INPUT: values[i] = *settable_value(&sim->variables, vr); break;
         case KIND_UNKNOWN:
             return fail(inst, "fmi3GetFloat64: unknown value reference %u", (unsigned)vr);
         }
@@ -357,6 +364,8 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
             return fail(inst, "fmi3SetFloat64: %s is an output and cannot be set", name);
         if (kind == KIND_DERIVATIVE)
             return fail(inst, "fmi3SetFloat64: %s is a state derivative and cannot be set", name);
+        if (!instance_has_type(inst, vr, TYPE_MASK(TYPE_REAL), "fmi3SetFloat64"))
+            return fmi3Error;
         if (inst->mode == MODE_INTERMEDIATE_UPDATE
             && !(kind == KIND_INPUT && own(inst)->intermediate_input[input_index(vr)]))
             return fail(inst, "fmi3SetFloat64: %s is not among the requiredIntermediateVariables, "
@@ -372,15 +381,59 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     return fmi3OK;
 }
 
-/* The model has Float64 variables only: any value reference of another type is unknown. */
+/* The discrete parameters: Int32 (the table's Integer), Boolean, Enumeration (through Int64, as
+   FMI 3.0 has it). Each type's get and set copy between the API's values and the int of
+   ModelVariables. */
+#define DISCRETE_FUNCTIONS(X) \
+    X(Int32, TYPE_INTEGER) X(Int64, TYPE_ENUMERATION) X(Boolean, TYPE_BOOLEAN)
+
+#define GET_DISCRETE(api_type, type) \
+    fmi3Status fmi3Get##api_type(fmi3Instance instance, const fmi3ValueReference valueReferences[], \
+                                 size_t nValueReferences, fmi3##api_type values[], \
+                                 size_t nValues) { \
+        size_t i; \
+        BEGIN(MASK_GET, "fmi3Get" #api_type); \
+        REQUIRE_ARRAYS(valueReferences, nValueReferences, values, nValues, "fmi3Get" #api_type); \
+        for (i = 0; i < nValueReferences; i++) { \
+            if (!instance_has_type(inst, valueReferences[i], TYPE_MASK(type), \
+                                   "fmi3Get" #api_type)) \
+                return fmi3Error; \
+            values[i] = (fmi3##api_type)*settable_discrete(&inst->sim.variables, \
+                                                           valueReferences[i]); \
+        } \
+        return fmi3OK; \
+    }
+#define SET_DISCRETE(api_type, type) \
+    fmi3Status fmi3Set##api_type(fmi3Instance instance, const fmi3ValueReference valueReferences[], \
+                                 size_t nValueReferences, const fmi3##api_type values[], \
+                                 size_t nValues) { \
+        size_t i; \
+        BEGIN(MASK_SET, "fmi3Set" #api_type); \
+        REQUIRE_ARRAYS(valueReferences, nValueReferences, values, nValues, "fmi3Set" #api_type); \
+        /* check every value first, so that a rejected call changes nothing */ \
+        for (i = 0; i < nValueReferences; i++) { \
+            if (!instance_has_type(inst, valueReferences[i], TYPE_MASK(type), \
+                                   "fmi3Set" #api_type)) \
+                return fmi3Error; \
+            if (instance_check_discrete_set(inst, valueReferences[i], (long long)values[i], \
+                                            MASK_SET_PARAMETER, "fmi3ExitInitializationMode", \
+                                            "fmi3Set" #api_type) != fmi3OK) \
+                return fmi3Error; \
+        } \
+        for (i = 0; i < nValueReferences; i++) \
+            *settable_discrete(&inst->sim.variables, valueReferences[i]) = (int)values[i]; \
+        return fmi3OK; \
+    }
+DISCRETE_FUNCTIONS(GET_DISCRETE)
+DISCRETE_FUNCTIONS(SET_DISCRETE)
+
+/* The types the model has no variable of: any value reference is unknown or of another type. */
 static fmi3Status no_such_variables(fmi3Instance instance, int allowed_modes,
                                     const char *function, const fmi3ValueReference vr[],
                                     size_t nvr) {
     BEGIN(allowed_modes, function);
     if (nvr > 0 && !vr) return fail(inst, "%s: value reference array is NULL", function);
-    if (nvr > 0)
-        return fail(inst, "%s: unknown value reference %u (the FMU has Float64 variables only)",
-                    function, (unsigned)vr[0]);
+    if (nvr > 0 && !instance_has_type(inst, vr[0], 0, function)) return fmi3Error;
     return fmi3OK;
 }
 
@@ -400,8 +453,7 @@ static fmi3Status no_such_variables(fmi3Instance instance, int allowed_modes,
                                  nValueReferences); \
     }
 #define OTHER_TYPES(X) \
-    X(Float32) X(Int8) X(UInt8) X(Int16) X(UInt16) X(Int32) X(UInt32) X(Int64) X(UInt64) \
-    X(Boolean) X(String)
+    X(Float32) X(Int8) X(UInt8) X(Int16) X(UInt16) X(UInt32) X(UInt64) X(String)
 OTHER_TYPES(GET_NONE)
 OTHER_TYPES(SET_NONE)
 

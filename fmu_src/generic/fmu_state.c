@@ -120,8 +120,10 @@ static void transfer_state(Stream *st, int *mode, Simulation *s) {
     for (i = 0; i < N_STATES; i++) transfer_double(st, &s->x[i]);
 #define TRANSFER_INPUT(name, vr, start) transfer_double(st, &s->variables.name);
 #define TRANSFER_PARAMETER(name, vr, start, check) transfer_double(st, &s->variables.name);
+#define TRANSFER_DISCRETE(name, vr, start, type) transfer_int(st, &s->variables.name);
     MODEL_INPUTS(TRANSFER_INPUT)
     MODEL_PARAMETERS(TRANSFER_PARAMETER)
+    MODEL_DISCRETE_PARAMETERS(TRANSFER_DISCRETE)
     transfer_int(st, &s->tolerance_defined);
     transfer_double(st, &s->tolerance);
     transfer_double(st, &s->solver.h);

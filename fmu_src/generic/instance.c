@@ -149,6 +149,35 @@ Instance *instance_begin_model_exchange(void *handle, int allowed_modes, const c
     return inst;
 }
 
+int instance_has_type(Instance *inst, unsigned int vr, int types, const char *function) {
+    const VariableType type = variable_type(vr);
+    if (variable_kind(vr) == KIND_UNKNOWN) {
+        fail(inst, "%s: unknown value reference %u", function, vr);
+        return 0;
+    }
+    if (types & TYPE_MASK(type)) return 1;
+    if (type == TYPE_REAL)
+        fail(inst, "%s: %s is a %s variable: use %s", function, variable_name(vr),
+             inst->version->type_names[type], inst->version->type_functions[type]);
+    else
+        fail(inst, "%s: %s is a%s %s variable: use %s (its values: %s)", function,
+             variable_name(vr), type == TYPE_INTEGER || type == TYPE_ENUMERATION ? "n" : "",
+             inst->version->type_names[type], inst->version->type_functions[type],
+             variable_allowed(vr));
+    return 0;
+}
+
+int instance_check_discrete_set(Instance *inst, unsigned int vr, long long value,
+                                int allowed_modes, const char *before, const char *function) {
+    if (!(inst->mode & allowed_modes))
+        return fail(inst, "%s: parameter %s has variability fixed and can only be set before %s",
+                    function, variable_name(vr), before);
+    if (value < -2147483647LL - 1 || value > 2147483647LL || !variable_allows(vr, (int)value))
+        return fail(inst, "%s: %s = %lld must be %s", function, variable_name(vr), value,
+                    variable_allowed(vr));
+    return inst->version->status_ok;
+}
+
 int instance_setup_experiment(Instance *inst, int tolerance_defined, double tolerance,
                               double start_time, int stop_time_defined, double stop_time,
                               const char *function) {

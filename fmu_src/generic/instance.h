@@ -44,6 +44,8 @@ typedef struct {
     const char *state_argument;         /* the API's name of an FMU state argument, for messages */
     char serial_magic[SERIAL_MAGIC_SIZE]; /* the first bytes of a serialized FMU state */
     const char *foreign_state_note;     /* why a state is not this FMU's: what it names */
+    const char *type_names[N_TYPES];     /* the version's name of each VariableType */
+    const char *type_functions[N_TYPES]; /* the functions that get and set each, for messages */
 } InstanceVersion;
 
 /* The instance part that the layers share; each layer's own instance struct begins with it, so
@@ -121,6 +123,21 @@ Instance *instance_begin_model_exchange(void *handle, int allowed_modes, const c
         return fail(inst, "%s: %lu values asked for, the model has %lu", function, \
                     (unsigned long)(n), (unsigned long)(expected)); \
     if ((n) > 0) REQUIRE_POINTER(pointer, function)
+
+/* The types of a get or set function's values, a mask of bits 1 << VariableType (FMI 2.0's
+   fmi2GetInteger: Integer and Enumeration). */
+#define TYPE_MASK(type) (1 << (type))
+
+/* 1 when vr is a variable of one of the types in the mask `types`; else 0 after failing (unknown
+   value reference, or a variable of another type: the message names its type, the functions
+   for it and what a discrete parameter may be). */
+int instance_has_type(Instance *inst, unsigned int vr, int types, const char *function);
+
+/* The checks of setting the discrete parameter vr to value (its type checked): status_ok, or a
+   failure when not in a mode of allowed_modes (named by the call before which it may be set) or
+   when value is none it may take. */
+int instance_check_discrete_set(Instance *inst, unsigned int vr, long long value,
+                                int allowed_modes, const char *before, const char *function);
 
 /* The checks of the experiment's times and tolerance (fmi2SetupExperiment,
    fmi3EnterInitializationMode), which then set the simulation's; status_ok or a failure. */

@@ -39,12 +39,22 @@ typedef enum {
     KIND_UNKNOWN, KIND_OUTPUT, KIND_INPUT, KIND_PARAMETER, KIND_DERIVATIVE
 } VariableKind;
 
+/* FMI's type of a variable: TYPE_REAL for every output, input and derivative; a parameter's as
+   its table declares it (an Integer, Boolean or Enumeration parameter is an int in
+   ModelVariables, MODEL_DISCRETE_PARAMETERS). */
+typedef enum { TYPE_REAL, TYPE_INTEGER, TYPE_BOOLEAN, TYPE_ENUMERATION, N_TYPES } VariableType;
+
 VariableKind variable_kind(unsigned int vr);
+VariableType variable_type(unsigned int vr); /* TYPE_REAL for an unknown value reference too */
+/* what a discrete parameter may be, in words (its table's items or bounds) */
+const char *variable_allowed(unsigned int vr);
+int variable_allows(unsigned int vr, int value); /* a value the discrete parameter vr may take */
 const char *variable_name(unsigned int vr);  /* "?" for an unknown value reference */
 int output_index(unsigned int vr);           /* index into model_outputs' array, -1 if none */
 int derivative_index(unsigned int vr);       /* the state whose derivative vr is, -1 if none */
 int input_index(unsigned int vr);            /* INPUT_<name> of an input, -1 if none */
-double *settable_value(ModelVariables *v, unsigned int vr);  /* input or parameter, else NULL */
+double *settable_value(ModelVariables *v, unsigned int vr);  /* input or Real parameter, else NULL */
+int *settable_discrete(ModelVariables *v, unsigned int vr);  /* a discrete parameter, else NULL */
 void set_default_variables(ModelVariables *v);
 
 /* Nominal magnitude of each state (the table's state scales), the scale of the solver's absolute

@@ -51,14 +51,13 @@ typedef enum {
     SOLVER_INPUTS_FAILED       /* the importer failed to give the inputs inside the step */
 } SolverStatus;
 
-/* The codes of the parameter solver, which every hosted model's table has (like rtol, atol):
-   which embedded method integrates a communication step. */
+/* The values of the Enumeration parameter solver, which every hosted model with continuous
+   states has (like rtol, atol; an enumeration of the model's table): which embedded method
+   integrates a communication step. */
 typedef enum {
     SOLVER_DORMAND_PRINCE = 0, /* explicit, order 5(4): solver_integrate (this file) */
     SOLVER_ROSENBROCK = 1      /* linearly implicit ROS2, order 2(3): rosenbrock.h */
 } SolverMethod;
-#define CHECK_solver(x) ((x) == 0.0 || (x) == 1.0)
-#define CHECK_solver_TEXT "0 (Dormand-Prince 5(4)) or 1 (Rosenbrock ROS2, no state events)"
 
 /* Integrate x from *t to t_end. On failure *t and x hold the last accepted time and state. */
 SolverStatus solver_integrate(const SolverProblem *problem, SolverMemory *memory,

@@ -10,22 +10,41 @@
 #define OUTPUT_VR(name, vr) VR_##name = vr,
 #define INPUT_VR(name, vr, start) VR_##name = vr,
 #define PARAMETER_VR(name, vr, start, check) VR_##name = vr,
+#define DISCRETE_VR(name, vr, start, type) VR_##name = vr,
 #define DERIVATIVE_VR(index, name, vr, unit, derivative_vr) VR_der_##name = derivative_vr,
 enum { MODEL_OUTPUTS(OUTPUT_VR) MODEL_INPUTS(INPUT_VR) MODEL_PARAMETERS(PARAMETER_VR)
-       MODEL_STATES(DERIVATIVE_VR) };
+       MODEL_DISCRETE_PARAMETERS(DISCRETE_VR) MODEL_STATES(DERIVATIVE_VR) };
 
 VariableKind variable_kind(unsigned int vr) {
 #define OUTPUT_KIND(name, vr) case VR_##name: return KIND_OUTPUT;
 #define INPUT_KIND(name, vr, start) case VR_##name: return KIND_INPUT;
 #define PARAMETER_KIND(name, vr, start, check) case VR_##name: return KIND_PARAMETER;
+#define DISCRETE_KIND(name, vr, start, type) case VR_##name: return KIND_PARAMETER;
 #define DERIVATIVE_KIND(index, name, vr, unit, derivative_vr) case VR_der_##name: \
     return KIND_DERIVATIVE;
     switch (vr) {
     MODEL_OUTPUTS(OUTPUT_KIND)
     MODEL_INPUTS(INPUT_KIND)
     MODEL_PARAMETERS(PARAMETER_KIND)
+    MODEL_DISCRETE_PARAMETERS(DISCRETE_KIND)
     MODEL_STATES(DERIVATIVE_KIND)
     default: return KIND_UNKNOWN;
+    }
+}
+
+VariableType variable_type(unsigned int vr) {
+#define DISCRETE_TYPE(name, vr, start, type) case VR_##name: return type;
+    switch (vr) {
+    MODEL_DISCRETE_PARAMETERS(DISCRETE_TYPE)
+    default: return TYPE_REAL;
+    }
+}
+
+const char *variable_allowed(unsigned int vr) {
+#define DISCRETE_ALLOWED(name, vr, start, type) case VR_##name: return ALLOWED_##name##_TEXT;
+    switch (vr) {
+    MODEL_DISCRETE_PARAMETERS(DISCRETE_ALLOWED)
+    default: return "a finite number";
     }
 }
 
@@ -33,12 +52,14 @@ const char *variable_name(unsigned int vr) {
 #define OUTPUT_NAME(name, vr) case VR_##name: return #name;
 #define INPUT_NAME(name, vr, start) case VR_##name: return #name;
 #define PARAMETER_NAME(name, vr, start, check) case VR_##name: return #name;
+#define DISCRETE_NAME(name, vr, start, type) case VR_##name: return #name;
 #define DERIVATIVE_NAME(index, name, vr, unit, derivative_vr) case VR_der_##name: \
     return "der(" #name ")";
     switch (vr) {
     MODEL_OUTPUTS(OUTPUT_NAME)
     MODEL_INPUTS(INPUT_NAME)
     MODEL_PARAMETERS(PARAMETER_NAME)
+    MODEL_DISCRETE_PARAMETERS(DISCRETE_NAME)
     MODEL_STATES(DERIVATIVE_NAME)
     default: return "?";
     }
@@ -78,6 +99,22 @@ double *settable_value(ModelVariables *v, unsigned int vr) {
     }
 }
 
+int variable_allows(unsigned int vr, int value) {
+#define DISCRETE_ALLOWS(name, vr, start, type) case VR_##name: return ALLOWED_##name(value);
+    switch (vr) {
+    MODEL_DISCRETE_PARAMETERS(DISCRETE_ALLOWS)
+    default: (void)value; return 0;
+    }
+}
+
+int *settable_discrete(ModelVariables *v, unsigned int vr) {
+#define DISCRETE_POINTER(name, vr, start, type) case VR_##name: return &v->name;
+    switch (vr) {
+    MODEL_DISCRETE_PARAMETERS(DISCRETE_POINTER)
+    default: (void)v; return NULL;
+    }
+}
+
 void model_state_scales(const ModelVariables *v, double scale[STATES_LENGTH]) {
 #define SET_SCALE(index, expression) scale[index] = expression;
     MODEL_STATE_SCALES(SET_SCALE)
@@ -88,8 +125,10 @@ void model_state_scales(const ModelVariables *v, double scale[STATES_LENGTH]) {
 void set_default_variables(ModelVariables *v) {
 #define INPUT_DEFAULT(name, vr, start) v->name = start;
 #define PARAMETER_DEFAULT(name, vr, start, check) v->name = start;
+#define DISCRETE_DEFAULT(name, vr, start, type) v->name = start;
     MODEL_INPUTS(INPUT_DEFAULT)
     MODEL_PARAMETERS(PARAMETER_DEFAULT)
+    MODEL_DISCRETE_PARAMETERS(DISCRETE_DEFAULT)
 }
 
 #define CHECK_positive(x) ((x) > 0.0)
@@ -114,7 +153,14 @@ int check_variables(const ModelVariables *v, char *message, size_t size) {
             snprintf(message, size, "parameter " left_name " = %g " phrase " " right_text, left); \
         return 0; \
     }
+#define CHECK_DISCRETE(name, vr, start, type) \
+    if (!ALLOWED_##name(v->name)) { \
+        snprintf(message, size, "parameter " #name " = %d must be " ALLOWED_##name##_TEXT, \
+                 v->name); \
+        return 0; \
+    }
     MODEL_PARAMETERS(CHECK_PARAMETER)
+    MODEL_DISCRETE_PARAMETERS(CHECK_DISCRETE)
     MODEL_RELATIONS(CHECK_RELATION)
 #if N_STATES > 0
     if (v->solver == SOLVER_ROSENBROCK && model_has_state_events(v)) {

@@ -15,7 +15,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 
 from hydrocyl.cosim.plant import (INPUTS, OUTPUTS, STATUS_LABELS, PlantError, check_hold,
-                                  extract_fmu, sample_slopes)
+                                  extract_fmu, sample_slopes, set_parameters)
 from hydrocyl.errors import UserError
 
 
@@ -54,7 +54,8 @@ def run_cosimulation_fmi3(fmu_path: Path, parameters: dict[str, float], step_siz
     description = read_model_description(str(fmu_path))
     if description.coSimulation is None:
         raise UserError(f"{fmu_path} is not a co-simulation FMU")
-    by_name = {v.name: v.valueReference for v in description.modelVariables}
+    variables = {v.name: v for v in description.modelVariables}
+    by_name = {name: v.valueReference for name, v in variables.items()}
     missing = sorted((set(OUTPUTS) | set(INPUTS) | set(parameters)) - set(by_name))
     if missing:
         raise UserError(f"{fmu_path}: has no variable(s) {', '.join(missing)}")
@@ -93,9 +94,7 @@ def run_cosimulation_fmi3(fmu_path: Path, parameters: dict[str, float], step_siz
                             requiredIntermediateVariables=inputs)
         instantiated = True
         fmu.enterInitializationMode(tolerance=tolerance, startTime=0.0)
-        if parameters:
-            fmu.setFloat64([by_name[name] for name in parameters],
-                           [float(v) for v in parameters.values()])
+        set_parameters(fmu, variables, parameters)
         fmu.exitInitializationMode()
         for k, (valve, force) in enumerate(zip(U.tolist(), F_d.tolist())):
             fmu.setFloat64(inputs, [valve, force])

@@ -22,7 +22,8 @@ from fmpy.fmi2 import FMU2Model, fmi2EventInfo
 from fmpy.fmi3 import FMU3Model
 from fmpy.sundials import CVodeSolver
 
-from hydrocyl.cosim.plant import OUTPUTS, PlantError, check_hold, extract_fmu, sample_slopes
+from hydrocyl.cosim.plant import (OUTPUTS, PlantError, check_hold, extract_fmu, sample_slopes,
+                                  set_parameters)
 
 
 class _HeldInputs:
@@ -103,8 +104,7 @@ def run_model_exchange(fmu_path, parameters: dict[str, float], step_size: float,
     try:
         fmu.instantiate()
         fmu.setupExperiment(startTime=0.0)
-        if parameters:
-            fmu.setReal([vr[name] for name in parameters], list(parameters.values()))
+        set_parameters(fmu, {v.name: v for v in description.modelVariables}, parameters)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
         _event_iteration(fmu)

@@ -158,6 +158,55 @@ def _unconverted(dll, name: str):
     return function
 
 
+def parameter_values(variables: dict[str, object], parameters: dict[str, object]
+                     ) -> dict[str, list[tuple[int, object]]]:
+    """``parameters`` (name -> value) grouped by the FMI type of each (``variables``: the
+    model description's by name; "Real", "Integer", "Boolean", "Enumeration" and FMI 3.0's
+    "Float64", "Int32", ...): type -> (value reference, value) in the given order. A Real's value
+    as a float; an Enumeration's as its item's value, from the item's name (``"Karnopp"``) or the
+    value (``2``, ``2.0``); an Integer's as an int; a Boolean's as a bool. UserError for a value
+    that is none of these."""
+    groups: dict[str, list[tuple[int, object]]] = {}
+    for name, value in parameters.items():
+        variable = variables[name]
+        kind = variable.type
+        if kind in ("Real", "Float64"):
+            number = float(value)
+        elif kind == "Boolean":
+            if not isinstance(value, bool):
+                raise UserError(f"parameter {name} is a Boolean: true or false, not {value!r}")
+            number = value
+        else:
+            items = {item.name: int(item.value) for item in
+                     (variable.declaredType.items if variable.declaredType else [])}
+            if kind == "Enumeration" and isinstance(value, str) and value in items:
+                number = items[value]
+            elif (isinstance(value, (int, float)) and not isinstance(value, bool)
+                  and float(value).is_integer()):
+                number = int(value)
+            else:
+                allowed = f"one of {', '.join(items)} or their values" if items else "an integer"
+                raise UserError(f"parameter {name} is an {kind}: {allowed}, not {value!r}")
+        groups.setdefault(kind, []).append((variable.valueReference, number))
+    return groups
+
+
+def set_parameters(fmu, variables: dict[str, object], parameters: dict[str, object]) -> None:
+    """Set ``parameters`` on the fmpy FMU instance ``fmu`` (FMI 2.0 or 3.0) by their types
+    (parameter_values): one call per type, fmi2SetReal, fmi2SetInteger (an Enumeration too),
+    fmi2SetBoolean; FMI 3.0's fmi3SetFloat64, fmi3SetInt32, fmi3SetInt64 (an Enumeration),
+    fmi3SetBoolean."""
+    setters = {"Real": "setReal", "Integer": "setInteger", "Boolean": "setBoolean",
+               "Float64": "setFloat64", "Int32": "setInt32"}
+    for kind, pairs in parameter_values(variables, parameters).items():
+        if kind == "Enumeration":
+            setter = "setInt64" if hasattr(fmu, "setInt64") else "setInteger"
+        else:
+            setter = setters[kind]
+        getattr(fmu, setter)([reference for reference, _ in pairs],
+                             [value for _, value in pairs])
+
+
 class PlantError(UserError):
     """The plant FMU refused a call or failed a step; ``time`` is where it stopped (s).
 
@@ -210,7 +259,9 @@ class FmuPlant:
 
         output_refs = [reference(n) for n in OUTPUTS]
         input_refs = [reference(n) for n in INPUTS]
-        parameter_refs = [reference(n) for n in parameters]
+        for name in parameters:
+            reference(name)
+        parameter_variables = {name: by_name[mapping.get(name, name)] for name in parameters}
 
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
@@ -231,8 +282,7 @@ class FmuPlant:
             self._fmu.setDebugLogging(True, list(LOGGED_CATEGORIES))
             self._fmu.setupExperiment(tolerance=tolerance, startTime=start_time)
             self._fmu.enterInitializationMode()
-            if parameters:
-                self._fmu.setReal(parameter_refs, [float(v) for v in parameters.values()])
+            set_parameters(self._fmu, parameter_variables, parameters)
             self._fmu.exitInitializationMode()
         except FMICallException as error:
             self.close()

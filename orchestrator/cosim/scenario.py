@@ -324,7 +324,7 @@ def parse_scenario(raw: dict, name: str, source: str, physics: bool = True) -> S
     description = checker.string(raw, "description", default="")
     duration = checker.number(raw, "duration")
 
-    plant = checker.numbers_table(raw, "plant", parameters.default_parameters())
+    plant = checker.plant_table(raw)
     rough = checker.numbers_table(raw, "rough_model", dict.fromkeys(ROUGH_MODEL_PARAMETERS))
     try:
         parameters.check_parameters(rough)
@@ -459,6 +459,23 @@ class TomlChecker:
         if not isinstance(value, dict):
             self.fail(key, f"must be a table, not {type(value).__name__}")
         return dict(value)
+
+    def plant_table(self, raw: dict) -> dict[str, float]:
+        """The [plant] table: a Real parameter a number within its range, a discrete one
+        (friction_model, solver: an Enumeration) one of its values or item names, held as the
+        value (``"Karnopp"`` -> 2)."""
+        table = self.table(raw, "plant")
+        self.keys(table, "plant.", set(parameters.default_parameters()))
+        values = {}
+        for key, value in table.items():
+            if parameters.PLANT.parameter(key).discrete:
+                try:
+                    values[key] = parameters.parameter_value(key, value)
+                except ValueError as error:
+                    self.fail(f"plant.{key}", str(error).replace(f"plant parameter {key} ", ""))
+            else:
+                values[key] = self.number(table, key, prefix="plant.")
+        return values
 
     def numbers_table(self, raw: dict, key: str, allowed: dict) -> dict[str, float]:
         table = self.table(raw, key)

@@ -75,10 +75,30 @@ def default_fmu_path(model: FmuModel, sanitize: bool = False) -> Path:
 DEFAULT_SANITIZE_FMU = default_fmu_path(PLANT_MODEL, sanitize=True)
 
 
+def discrete_attributes(variable: Variable) -> dict[str, str]:
+    """The attributes of a discrete parameter's type element (FMI 2.0's Integer, Boolean or
+    Enumeration inside its ScalarVariable, FMI 3.0's Int32, Boolean or Enumeration): its start
+    (an Enumeration's: its item's value), an Integer's bounds, an Enumeration's declared type."""
+    attributes = {"start": str(variable.start).lower() if variable.type == "Boolean"
+                  else str(variable.start)}
+    if variable.declared_type:
+        attributes = {"declaredType": variable.declared_type} | attributes
+    if variable.minimum is not None:
+        attributes["min"] = str(variable.minimum)
+    if variable.maximum is not None:
+        attributes["max"] = str(variable.maximum)
+    return attributes
+
+
 def _scalar_variable(variable: Variable, value_reference: int, table: ModelTable) -> ET.Element:
     element = ET.Element("ScalarVariable", name=variable.name,
                          valueReference=str(value_reference), description=variable.description,
                          causality=variable.causality)
+    if variable.discrete:  # (a parameter)
+        element.set("variability", "fixed")
+        element.set("initial", "exact")
+        ET.SubElement(element, variable.type, discrete_attributes(variable))
+        return element
     real = {"unit": variable.unit}
     if variable.unit in DISPLAY_UNITS:
         real["displayUnit"] = DISPLAY_UNITS[variable.unit][0]
@@ -126,19 +146,36 @@ def default_experiment(table: ModelTable) -> dict[str, str]:
     return attributes
 
 
-def append_common_elements(root: ET.Element, units: set[str], table: ModelTable) -> None:
-    """The UnitDefinitions, LogCategories and DefaultExperiment of a model description (FMI 2.0
-    and 3.0 alike) appended to ``root``."""
+def append_common_elements(root: ET.Element, units: set[str], table: ModelTable,
+                           type_definitions: ET.Element | None = None) -> None:
+    """The UnitDefinitions, the version's TypeDefinitions (where the model has enumerations),
+    LogCategories and DefaultExperiment of a model description (FMI 2.0 and 3.0 alike)
+    appended to ``root``; ``units`` are those of the Real variables (a discrete one has none)."""
     unit_definitions = ET.SubElement(root, "UnitDefinitions")
-    for unit in sorted(units):
+    for unit in sorted(unit for unit in units if unit):
         try:
             unit_definitions.append(unit_element(unit))
         except UserError as error:
             raise UserError(f"{table.path}: {error}") from None
+    if type_definitions is not None and len(type_definitions):
+        root.append(type_definitions)
     log_categories = ET.SubElement(root, "LogCategories")
     for name, description in LOG_CATEGORIES:
         ET.SubElement(log_categories, "Category", name=name, description=description)
     ET.SubElement(root, "DefaultExperiment", default_experiment(table))
+
+
+def type_definitions(table: ModelTable) -> ET.Element:
+    """FMI 2.0's TypeDefinitions: a SimpleType with an Enumeration of its Items for every
+    enumeration of the table (FMI tools show a drop-down list of the items)."""
+    element = ET.Element("TypeDefinitions")
+    for enumeration in table.enumerations.values():
+        simple_type = ET.SubElement(element, "SimpleType", name=enumeration.name,
+                                    description=enumeration.description)
+        items = ET.SubElement(simple_type, "Enumeration")
+        for name, value in enumeration.items:
+            ET.SubElement(items, "Item", name=name, value=str(value))
+    return element
 
 
 def generate_model_description(model: FmuModel, guid: str, derived: ModelStructure) -> str:
@@ -184,7 +221,7 @@ def generate_model_description(model: FmuModel, guid: str, derived: ModelStructu
         for name in model.source_files(FMI_VERSION):
             ET.SubElement(source_files, "File", name=name)
 
-    append_common_elements(root, {v.unit for v in variables}, table)
+    append_common_elements(root, {v.unit for v in variables}, table, type_definitions(table))
 
     model_variables = ET.SubElement(root, "ModelVariables")
     refs = value_references(table)
@@ -311,13 +348,25 @@ def pack(root: Path, out: Path, stamp: bytes) -> None:
     partial.replace(out)
 
 
+def _default_text(variable: Variable) -> str:
+    """A variable's default as the docs show it: ``1e+07``, ``LuGre (0)``, ``true``."""
+    if variable.start is None:
+        return ""
+    if variable.type == "Enumeration":
+        names = {value: name for name, value in variable.items}
+        return f"{names[variable.start]} ({variable.start})"
+    if variable.discrete:
+        return str(variable.start).lower()
+    return f"{variable.start:g}"
+
+
 def interface_table(table: ModelTable) -> str:
     """The FMU's variables as a Markdown table (value reference, causality, unit, default)."""
     refs = value_references(table)
     rows = ["| vr | name | causality | unit | default | check | description |",
             "|---|---|---|---|---|---|---|"]
     for v in fmu_variables(table):
-        default = "" if v.start is None else f"{v.start:g}"
-        rows.append(f"| {refs[v.name]} | `{v.name}` | {v.causality} | {v.unit} | {default} "
-                    f"| {v.check or ''} | {v.description} |")
+        default = _default_text(v)
+        rows.append(f"| {refs[v.name]} | `{v.name}` | {v.causality} | {v.unit or v.type} | {default} "
+                    f"| {v.allowed() if v.discrete else v.check or ''} | {v.description} |")
     return "\n".join(rows)

@@ -83,6 +83,31 @@ def event_indicator_value_references(table: ModelTable) -> dict[str, int]:
     return references
 
 
+# FMI 3.0's element of each type of the table's variables
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean",
+              "Enumeration": "Enumeration"}
+
+
+def _discrete(variable: Variable, value_reference: int) -> ET.Element:
+    """A discrete parameter's Int32, Boolean or Enumeration element."""
+    return ET.Element(FMI3_TYPES[variable.type], {
+        "name": variable.name, "valueReference": str(value_reference),
+        "description": variable.description, "causality": "parameter", "variability": "fixed",
+        "initial": "exact"} | build.discrete_attributes(variable))
+
+
+def type_definitions(table: ModelTable) -> ET.Element:
+    """FMI 3.0's TypeDefinitions: an EnumerationType with its Items for every enumeration of the
+    table."""
+    element = ET.Element("TypeDefinitions")
+    for enumeration in table.enumerations.values():
+        definition = ET.SubElement(element, "EnumerationType", name=enumeration.name,
+                                   description=enumeration.description)
+        for name, value in enumeration.items:
+            ET.SubElement(definition, "Item", name=name, value=str(value))
+    return element
+
+
 def _float64(variable: Variable, value_reference: int, table: ModelTable) -> ET.Element:
     """The variable's Float64 element: the attributes of its FMI 2.0 ScalarVariable and of the
     Real inside it in one element (the 2.0 generator is the one place that decides them); the
@@ -155,7 +180,8 @@ def generate_model_description(model: FmuModel, guid: str, derived: ModelStructu
         "providesIntermediateUpdate": "true",
         "canReturnEarlyAfterIntermediateUpdate": "false",
     })
-    build.append_common_elements(root, {v.unit for v in variables} | {TIME_UNIT}, table)
+    build.append_common_elements(root, {v.unit for v in variables} | {TIME_UNIT}, table,
+                                 type_definitions(table))
 
     model_variables = ET.SubElement(root, "ModelVariables")
     ET.SubElement(model_variables, "Float64", name="time",
@@ -163,7 +189,8 @@ def generate_model_description(model: FmuModel, guid: str, derived: ModelStructu
                   variability="continuous", description="Simulation time", unit=TIME_UNIT)
     refs = value_references(table)
     for variable in variables:
-        model_variables.append(_float64(variable, refs[variable.name], table))
+        model_variables.append(_discrete(variable, refs[variable.name]) if variable.discrete
+                               else _float64(variable, refs[variable.name], table))
     for (name, description), (variable, value_reference) in zip(
             table.event_indicators, event_indicator_value_references(table).items()):
         ET.SubElement(model_variables, "Float64", name=variable,

@@ -63,16 +63,51 @@ def _relation_operand(operand: str, parameters: set[str]) -> tuple[str, str, str
 
 
 # The parameters of the embedded solver, which every model with continuous states has
-# (fmu_src/generic/cosimulation.h).
-SOLVER_PARAMETERS = ("rtol", "atol", "solver")
+# (fmu_src/generic/cosimulation.h), with their types: the method is an Enumeration whose values
+# are those of fmu_src/generic/solver.h's SolverMethod.
+SOLVER_PARAMETERS = {"rtol": "Real", "atol": "Real", "solver": "Enumeration"}
+SOLVER_METHOD_VALUES = (0, 1)
 
 
 def _check_solver_parameters(table: ModelTable) -> None:
-    parameters = {v.name for v in table.variables if v.causality == "parameter"}
+    if not table.derivative_variables:
+        return
+    parameters = {v.name: v for v in table.variables if v.causality == "parameter"}
     missing = [name for name in SOLVER_PARAMETERS if name not in parameters]
-    if table.derivative_variables and missing:
+    if missing:
         raise UserError(f"{table.path}: a model with continuous states has the embedded solver's "
                         f"parameters {', '.join(SOLVER_PARAMETERS)}; missing: {', '.join(missing)}")
+    for name, kind in SOLVER_PARAMETERS.items():
+        if parameters[name].type != kind:
+            raise UserError(f"{table.path}: the embedded solver's parameter {name} must be of "
+                            f"type {kind}, not {parameters[name].type}")
+    values = tuple(value for _, value in parameters["solver"].items)
+    if values != SOLVER_METHOD_VALUES:
+        raise UserError(f"{table.path}: the items of the parameter solver must have the values "
+                        f"{SOLVER_METHOD_VALUES} (Dormand-Prince, Rosenbrock), not {values}")
+
+
+def _allowed_expression(variable: Variable) -> str:
+    """C on an int x: whether x is a value the discrete parameter may take."""
+    if variable.type == "Enumeration":
+        return " || ".join(f"(x) == {value}" for _, value in variable.items)
+    if variable.type == "Boolean":
+        return "(x) == 0 || (x) == 1"
+    bounds = [f"(x) >= {variable.minimum}" if variable.minimum is not None else "",
+              f"(x) <= {variable.maximum}" if variable.maximum is not None else ""]
+    return " && ".join(b for b in bounds if b) or "(void)(x), 1"
+
+
+def _probe_values(variable: Variable) -> tuple[int, ...]:
+    """The values of a discrete parameter the dependency probe visits: every item, both
+    Booleans, an Integer's default and its neighbours within its bounds."""
+    if variable.type == "Enumeration":
+        return tuple(value for _, value in variable.items)
+    if variable.type == "Boolean":
+        return (0, 1)
+    return tuple(value for value in (variable.start - 1, variable.start, variable.start + 1)
+                 if (variable.minimum is None or value >= variable.minimum)
+                 and (variable.maximum is None or value <= variable.maximum))
 
 
 def _body(table: ModelTable) -> list[str]:
@@ -86,14 +121,30 @@ def _body(table: ModelTable) -> list[str]:
     lines += ["", "/* X(name, value_reference, start) */", "#define MODEL_INPUTS(X) \\"]
     lines += [f"    X({v.name}, {refs[v.name]}, {c_double(v.start)}) \\"
               for v in variables if v.causality == "input"]
-    lines += ["", "/* X(name, value_reference, default, check): check is one of",
+    real = [v for v in variables if v.causality == "parameter" and not v.discrete]
+    discrete = [v for v in variables if v.causality == "parameter" and v.discrete]
+    lines += ["", "/* The Real parameters: X(name, value_reference, default, check), check one of",
               "   " + ", ".join(f"CHECK_{check}" for check in table.checks) + " */",
               "#define MODEL_PARAMETERS(X) \\"]
     lines += [f"    X({v.name}, {refs[v.name]}, {c_double(v.start)}, CHECK_{v.check}) \\"
-              for v in variables if v.causality == "parameter"]
+              for v in real]
+    lines += ["", "/* The Integer, Boolean and Enumeration parameters, ints in ModelVariables (an",
+              "   Enumeration holds its item's value, a Boolean 0 or 1): X(name, value_reference,",
+              "   default, type), type one of TYPE_INTEGER, TYPE_BOOLEAN, TYPE_ENUMERATION */",
+              "#define MODEL_DISCRETE_PARAMETERS(X) \\"]
+    lines += [f"    X({v.name}, {refs[v.name]}, {int(v.start)}, TYPE_{v.type.upper()}) \\"
+              for v in discrete]
+    if discrete:
+        lines += ["", "/* The values each of them may take: ALLOWED_<name>(x), and in words; the values",
+                  "   the dependency probe (dependencies.c) visits */"]
+    for v in discrete:
+        lines += [f"#define ALLOWED_{v.name}(x) ({_allowed_expression(v)})",
+                  f'#define ALLOWED_{v.name}_TEXT "{v.allowed()}"',
+                  f"#define PROBE_VALUES_{v.name} {{ {', '.join(map(str, _probe_values(v)))} }}"]
     lines += ["", "/* Everything the equations read besides the state and the model's memory: the",
               "   parameters and the inputs */", "typedef struct {"]
-    lines += [f"    double {v.name};" for v in variables if v.causality == "parameter"]
+    lines += [f"    double {v.name};" for v in real]
+    lines += [f"    int {v.name};" for v in discrete]
     lines += [f"    double {v.name};" for v in variables if v.causality == "input"]
     lines += ["} ModelVariables;"]
     lines += ["", "/* The continuous states in the order of the state vector (the outputs the",

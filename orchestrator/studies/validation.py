@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hydrocyl.models.parameters import (SOLVERS, check_parameters, default_parameters,
-                                        output_names, state_scales, units)
+from hydrocyl.models.parameters import (PLANT, SOLVERS, check_parameters, default_parameters,
+                                        output_names, parameter_value, state_scales, units)
 from hydrocyl.models.reference_plant import REFERENCE_ATOL, REFERENCE_RTOL, ReferencePlant
 from hydrocyl.models.validation_cases import (ROSENBROCK_RTOL, ValidationCase, case_names,
                                               validation_cases)
@@ -373,15 +373,19 @@ def format_summary(worst: dict, near: list[dict], labels: dict[str, str]) -> str
 
 
 def parse_override(text: str) -> tuple[str, float]:
-    """``NAME=VALUE`` of --fmu-parameter, checked against the plant table."""
+    """``NAME=VALUE`` of --fmu-parameter, checked against the plant table: a number, or an
+    item's name for an Enumeration (``friction_model=Karnopp``), given as its value."""
     name, sep, value = text.partition("=")
-    try:
-        number = float(value)
-    except ValueError:
-        number = None
-    if not sep or number is None:
+    if not sep or not value:
         raise UserError(f"--fmu-parameter {text!r}: expected NAME=VALUE, e.g. m=51")
     try:
+        given = float(value)
+    except ValueError:
+        given = value
+    try:
+        if isinstance(given, str) and not PLANT.parameter(name).discrete:
+            raise UserError(f"--fmu-parameter {text!r}: expected NAME=VALUE, e.g. m=51")
+        number = parameter_value(name, given)
         check_parameters({name: number})
     except ValueError as error:
         raise UserError(f"--fmu-parameter {text!r}: {error}") from None

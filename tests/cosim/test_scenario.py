@@ -61,6 +61,13 @@ def test_unknown_key_in_a_table_is_named(tmp_path):
     ({"plant.mass": 3.0}, r"plant.mass: unknown key"),
     ({"plant.m": -3.0}, r"plant.m: -3.0 is outside its range \[0.01, 1e\+06\] kg"),
     ({"plant.y_start": 0.1}, r"plant.y_start: is set from the nominal trajectory"),
+    ({"plant.friction_model": "Coulomb"}, r"plant.friction_model: must be one of LuGre, "
+                                          r"Stribeck, Karnopp \(or their values 0 \(LuGre\)"),
+    ({"plant.friction_model": 1.5}, r"plant.friction_model: must be 0 \(LuGre\), 1 \(Stribeck\) "
+                                    r"or 2 \(Karnopp\), not 1.5"),
+    ({"plant.solver": True}, r"plant.solver: must be 0 \(Dormand-Prince\) or 1 \(Rosenbrock\)"),
+    ({"plant.solver": "Rosenbrock", "plant.friction_model": "Karnopp"},
+     r"plant: plant parameter solver = 1 \(Rosenbrock\) does not locate"),
     ({"plant.z_start": 1e-3}, r"plant.z_start: is set from the nominal trajectory"),
     ({"rough_model.sigma_0": 1.0}, r"rough_model.sigma_0: unknown key"),
     ({"controller.mode": "clever"}, r"controller: .*mode"),
@@ -91,6 +98,15 @@ def test_unknown_key_in_a_table_is_named(tmp_path):
 def test_bad_values_are_named(override, message):
     with pytest.raises(ScenarioError, match=r"fig1.toml: " + message):
         load_scenario("fig1", overrides=override)
+
+
+@pytest.mark.parametrize("given, value", [("Karnopp", 2), (2, 2), (1.0, 1), ("LuGre", 0)])
+def test_an_enumeration_parameter_is_given_by_item_name_or_value(given, value):
+    """plant.friction_model takes an item's name and (as before it was an Enumeration) its
+    value; the scenario holds the value, which the FMU takes (fmi2SetInteger)."""
+    scenario = load_scenario("fig1", overrides={"plant.friction_model": given})
+    assert scenario.plant["friction_model"] == value
+    assert type(scenario.plant["friction_model"]) is int
 
 
 def test_not_toml_and_missing_file(tmp_path):

@@ -31,9 +31,11 @@ from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule
 
 from fuzz_common import (CATEGORIES, CATEGORY_STATUS, DISCARD, ERROR, NAME_OF, OK, PARAMETERS,
-                         SETTABLE, SLOTS, STATE_OUTPUTS, STATUS_NAMES, VR, WARNING, Snapshot,
-                         Statistics, arguments, category_lists, damages, forces, parameters_valid,
-                         point_offsets, serial_sizes, settable_names, slot, start_parameters,
+                         SETTABLE, SLOTS, START_VALUES, STATE_OUTPUTS, STATUS_NAMES, TYPE_OF, VR,
+                         WARNING, Snapshot, Statistics, arguments, category_lists, damages,
+                         discrete_allowed, discrete_stored, discrete_values, discrete_vrs,
+                         forces, parameters_valid, point_offsets, serial_sizes, settable_names,
+                         slot, start_discrete, start_parameters,
                          state_refs, step_counts, step_sizes, then_actions, valve_signals,
                          value_for)
 from hydrocyl.paths import BUILD_DIR, PLANT_IDENTIFIER
@@ -92,7 +94,7 @@ UNKNOWN_VRS = tuple(sorted({0, max(VR.values()) + 1, 999, 2**31, 2**32 - 1} - se
 
 
 def fresh_snapshot() -> Snapshot:
-    return Snapshot(INSTANTIATED, 0.0, dict(SETTABLE))
+    return Snapshot(INSTANTIATED, 0.0, dict(START_VALUES))
 
 
 @dataclass
@@ -241,7 +243,8 @@ class FmiCalls(RuleBasedStateMachine):
     @rule(data=st.data())
     def other_call(self, data):
         self.run_one_of(data, (self.cancel_step, self.get_status, self.unsupported,
-                               self.other_types, self.version, self.set_debug_logging))
+                               self.other_types, self.discrete_call, self.version,
+                               self.set_debug_logging))
 
     @rule(slot_index=slot, size=serial_sizes, damage=damages, position=st.integers(0, 10**6),
           steps=step_counts, free=st.booleans())
@@ -256,9 +259,9 @@ class FmiCalls(RuleBasedStateMachine):
         if free:
             self.free_state(slot_index, "latest", 0)
 
-    @rule(slot_index=slot, parameters=start_parameters)
-    def start_normally_too(self, slot_index, parameters):
-        self.start_normally(slot_index, parameters)
+    @rule(slot_index=slot, parameters=start_parameters, discrete=start_discrete)
+    def start_normally_too(self, slot_index, parameters, discrete):
+        self.start_normally(slot_index, parameters, discrete)
 
     @rule(slot_index=slot, steps=step_counts, u=valve_signals, force=forces, then=then_actions)
     def run_steps_too(self, slot_index, steps, u, force, then):
@@ -379,8 +382,8 @@ class FmiCalls(RuleBasedStateMachine):
         if status in (OK, WARNING):
             instance.snapshot.mode = STEP_COMPLETE
 
-    @rule(slot_index=slot, parameters=start_parameters)
-    def start_normally(self, slot_index, parameters):
+    @rule(slot_index=slot, parameters=start_parameters, discrete=start_discrete)
+    def start_normally(self, slot_index, parameters, discrete=None):
         """What an importer does to (re)start a run: reset, set-up, parameters, initialization
         (each call checked like any other)."""
         if self.pick(slot_index) is not None:
@@ -393,6 +396,8 @@ class FmiCalls(RuleBasedStateMachine):
             values["y_start"] = min(max(values.get("y_start", SETTABLE["y_start"]), 0.0),
                                     values.get("H", SETTABLE["H"]))
             self.set_real_values(instance, list(values), list(values.values()))
+        for name, value in (discrete or {}).items():
+            self.discrete_call(slot_index, [VR[name]], value, "Set")
         self.enter_initialization(slot_index)
         self.exit_initialization(slot_index)
 
@@ -465,7 +470,8 @@ class FmiCalls(RuleBasedStateMachine):
         instance = self.pick(slot_index)
         names = data.draw(st.lists(settable_names, min_size=1, max_size=3, unique=True))
         values = [data.draw(value_for(n)) for n in names]
-        extra = data.draw(st.sampled_from(((),) * 6 + ((999,), (VR["y"],), (VR["jerk"],))))
+        extra = data.draw(st.sampled_from(((),) * 6 + ((999,), (VR["y"],), (VR["jerk"],),
+                                                      (VR["friction_model"],))))
         if instance is None:
             vr = (c_uint * 1)(VR[names[0]])
             return self.null_component("fmi2SetReal", vr, 1, (c_double * 1)(values[0]))
@@ -479,7 +485,7 @@ class FmiCalls(RuleBasedStateMachine):
         values = None if null_arrays else (c_double * max(1, n))()
         if instance is None:
             return self.null_component("fmi2GetReal", vr_array, n, values)
-        valid = not (null_arrays and n) and all(vr in NAME_OF for vr in vrs)
+        valid = not (null_arrays and n) and all(TYPE_OF.get(vr) == "Real" for vr in vrs)
         status = self.call(instance, "fmi2GetReal", vr_array, n, values)
         self.expect(instance, "fmi2GetReal", status, {OK} if valid else {ERROR})
         if status != OK or n == 0:
@@ -494,23 +500,55 @@ class FmiCalls(RuleBasedStateMachine):
                 if instance.snapshot.mode == INITIALIZATION:
                     assert x == instance.snapshot.values[f"{name}_start"]
 
-    @arguments(slot_index=slot, vrs=st.lists(any_vr, max_size=3), null_arrays=st.booleans())
-    def other_types(self, slot_index, vrs, null_arrays):
-        """The FMU has Real variables only: any other type's reference is unknown (each of the
-        six getters and setters in turn, each refusal moving the model to the error state)."""
-        n = len(vrs)
+    @arguments(slot_index=slot, vrs=st.lists(any_vr, max_size=3), null_arrays=st.booleans(),
+               value=discrete_values)
+    def other_types(self, slot_index, vrs, null_arrays, value):
+        """The getters and setters of the other types, each of the six in turn with the same
+        value references (a setter with the same value for each): fmi2GetInteger and
+        fmi2SetInteger serve the Integer and Enumeration parameters, fmi2GetBoolean and
+        fmi2SetBoolean the Boolean ones, and the FMU has no String variables. Any other
+        reference is refused (unknown, or of another type), and so is a parameter's value outside
+        initialization or one it does not take; each refusal moves the model to the error
+        state."""
         for function in [f"fmi2{io}{t}" for io in ("Get", "Set")
                          for t in ("Integer", "Boolean", "String")]:
-            instance = self.pick(slot_index)
-            element = c_char_p if function.endswith("String") else c_int
-            vr_array = None if null_arrays else (c_uint * max(1, n))(*vrs)
-            values = None if null_arrays else (element * max(1, n))(
-                *([b"text"] * n if element is c_char_p else [1] * n))
-            if instance is None:
-                self.null_component(function, vr_array, n, values)
-                continue
-            status = self.call(instance, function, vr_array, n, values)
-            self.expect(instance, function, status, {OK} if n == 0 else {ERROR})
+            self.other_type_call(slot_index, function, vrs, null_arrays, value)
+
+    @arguments(slot_index=slot, vrs=discrete_vrs, value=discrete_values,
+               io=st.sampled_from(("Set", "Set", "Get")))
+    def discrete_call(self, slot_index, vrs, value, io):
+        """The getter or setter that serves the discrete parameters vrs (other_types, which
+        calls all six in turn, seldom sets one)."""
+        kind = "Boolean" if TYPE_OF[vrs[0]] == "Boolean" else "Integer"
+        self.other_type_call(slot_index, f"fmi2{io}{kind}", vrs, False, value)
+
+    def other_type_call(self, slot_index, function, vrs, null_arrays, value):
+        n = len(vrs)
+        instance = self.pick(slot_index)
+        kind = function[len("fmi2Get"):]
+        element = c_char_p if kind == "String" else c_int
+        vr_array = None if null_arrays else (c_uint * max(1, n))(*vrs)
+        values = None if null_arrays else (element * max(1, n))(
+            *([b"text"] * n if element is c_char_p else [value] * n))
+        if instance is None:
+            return self.null_component(function, vr_array, n, values)
+        served = {"Integer": ("Integer", "Enumeration"), "Boolean": ("Boolean",),
+                  "String": ()}[kind]
+        valid = not (null_arrays and n) and all(TYPE_OF.get(vr) in served for vr in vrs)
+        if function.startswith("fmi2Set") and n:
+            valid = valid and instance.snapshot.mode in (INSTANTIATED, INITIALIZATION) \
+                and all(discrete_allowed(NAME_OF[vr], value) for vr in vrs)
+        status = self.call(instance, function, vr_array, n, values)
+        self.expect(instance, function, status, {OK} if valid else {ERROR})
+        if status != OK:
+            return
+        for i, vr in enumerate(vrs):
+            name = NAME_OF[vr]
+            if function.startswith("fmi2Set"):
+                instance.snapshot.values[name] = discrete_stored(name, value)
+            else:
+                assert values[i] == instance.snapshot.values[name], \
+                    f"{function}({name}) = {values[i]}, set {instance.snapshot.values[name]}"
 
     # -- stepping ----------------------------------------------------------------------------
 

@@ -4,7 +4,8 @@ the library: fixture fmi3_machine, for tests/fmu/test_fmu3_fuzz.py."""
 from __future__ import annotations
 
 import math
-from ctypes import byref, c_bool, c_char_p, c_double, c_size_t, c_uint32, c_void_p
+from ctypes import (byref, c_bool, c_char_p, c_double, c_int32, c_int64, c_size_t, c_uint32,
+                    c_void_p)
 
 import pytest
 from hypothesis import strategies as st
@@ -16,11 +17,15 @@ from fmi3_state_machine import (CONTINUOUS_TIME, EVENT, INDICATOR_VRS, INITIALIZ
                                 INSTANTIATED, INTERMEDIATE_INPUTS, KNOWN_VRS, N_INDICATORS,
                                 N_STATES, STEP, TIME_VR, any_vr)
 from fuzz_common import (DISCARD, ERROR, NAME_OF, OK, PARAMETERS, SETTABLE, STATE_OUTPUTS,
-                         STATUS_NAMES, VR, WARNING, Statistics, arguments, communication_point,
-                         forces, point_offsets, run_one_of, slot, start_parameters, start_values,
+                         STATUS_NAMES, TYPE_OF, VR, WARNING, Statistics, arguments,
+                         communication_point, discrete_allowed, discrete_stored, discrete_values,
+                         discrete_vrs, forces, point_offsets, run_one_of, slot, start_discrete,
+                         start_parameters, start_values,
                          step_counts, step_sizes, step_valid, then_actions, valve_signals,
                          value_for)
 
+# the table's type each FMI 3.0 function of another type than Float64 serves
+DISCRETE_TYPES = {"Int32": "Integer", "Int64": "Enumeration", "Boolean": "Boolean"}
 ME_ARRAYS = {   # function: how many values it has
     "fmi3GetContinuousStateDerivatives": N_STATES, "fmi3GetEventIndicators": N_INDICATORS,
     "fmi3GetContinuousStates": N_STATES, "fmi3GetNominalsOfContinuousStates": N_STATES}
@@ -44,7 +49,7 @@ class Fmi3AllCalls(FmuStateCalls):
 
     @rule(data=st.data())
     def value_call(self, data):
-        run_one_of(data, (self.set_float64, self.get_float64, self.other_types,
+        run_one_of(data, (self.set_float64, self.get_float64, self.other_types, self.discrete_call,
                           self.set_debug_logging, self.not_offered, self.version,
                           self.get_number))
 
@@ -59,12 +64,12 @@ class Fmi3AllCalls(FmuStateCalls):
         run_one_of(data, (self.get_state, self.set_state, self.free_state, self.serialize,
                           self.deserialize))
 
-    @rule(slot_index=slot, parameters=start_parameters)
-    def start_normally_too(self, slot_index, parameters):
-        self.start_normally(slot_index, parameters)
+    @rule(slot_index=slot, parameters=start_parameters, discrete=start_discrete)
+    def start_normally_too(self, slot_index, parameters, discrete):
+        self.start_normally(slot_index, parameters, discrete)
 
-    @rule(slot_index=slot, parameters=start_parameters)
-    def start_normally(self, slot_index, parameters):
+    @rule(slot_index=slot, parameters=start_parameters, discrete=start_discrete)
+    def start_normally(self, slot_index, parameters, discrete=None):
         """What an importer does to (re)start a run: reset, parameters, initialization (each
         call checked like any other)."""
         instance = self.pick(slot_index)
@@ -74,6 +79,8 @@ class Fmi3AllCalls(FmuStateCalls):
         if parameters:
             values = start_values(parameters)
             self.set_float64_values(instance, list(values), list(values.values()))
+        for name, value in (discrete or {}).items():
+            self.discrete_call(slot_index, [VR[name]], value, "Set")
         self.enter_initialization(slot_index, False, 0.0, 0.0, False, 0.0)
         self.exit_initialization(slot_index)
 
@@ -99,7 +106,7 @@ class Fmi3AllCalls(FmuStateCalls):
 
     @arguments(slot_index=slot, assignment=assignments,
                extra=st.sampled_from(((),) * 6 + ((999,), (VR["y"],), (TIME_VR,),
-                                                  (INDICATOR_VRS[0],))),
+                                                  (INDICATOR_VRS[0],), (VR["solver"],))),
                size_off=sizes_off)
     def set_float64(self, slot_index, assignment, extra, size_off):
         instance = self.pick(slot_index)
@@ -120,7 +127,8 @@ class Fmi3AllCalls(FmuStateCalls):
         values = None if null_arrays else (c_double * max(1, n, n_values))()
         if instance is None:
             return self.null_instance("fmi3GetFloat64", vr_array, n, values, n_values)
-        valid = n_values == n and not (null_arrays and n) and all(vr in KNOWN_VRS for vr in vrs)
+        valid = n_values == n and not (null_arrays and n) and all(
+            vr in KNOWN_VRS and TYPE_OF.get(vr, "Real") == "Real" for vr in vrs)
         status = self.checked(instance, "fmi3GetFloat64", {OK} if valid else {ERROR}, vr_array,
                               n, values, n_values)
         if status != OK or n == 0:
@@ -138,23 +146,54 @@ class Fmi3AllCalls(FmuStateCalls):
                     assert x == snapshot.values[f"{name}_start"]
 
     @arguments(slot_index=slot, vrs=st.lists(any_vr, max_size=3), null_arrays=st.booleans(),
-               io=st.sampled_from(("Get", "Set")))
-    def other_types(self, slot_index, vrs, null_arrays, io):
-        """The FMU has Float64 variables only: any other type's value reference is unknown (each
-        type's getter or setter in turn, each refusal moving the model to the error state)."""
-        n = len(vrs)
+               io=st.sampled_from(("Get", "Set")), value=discrete_values)
+    def other_types(self, slot_index, vrs, null_arrays, io, value):
+        """The getters (or setters) of the other types, each in turn with the same value
+        references (a setter with the same value for each): fmi3GetInt32 and fmi3SetInt32 serve
+        the Integer parameters, fmi3GetInt64 and fmi3SetInt64 the Enumeration ones,
+        fmi3GetBoolean and fmi3SetBoolean the Boolean ones; the FMU has no variable of the
+        others. Any other reference is refused (unknown, or of another type), and so is a
+        parameter's value outside initialization or one it does not take; each refusal moves
+        the model to the error state."""
         for kind in OTHER_TYPES + ("Binary", "Clock"):
-            instance, function = self.pick(slot_index), f"fmi3{io}{kind}"
-            vr_array = None if null_arrays else (c_uint32 * max(1, n))(*vrs)
-            element = c_char_p if kind == "String" else c_void_p if kind == "Binary" else c_double
-            values = None if null_arrays else (element * max(1, n))()
-            sizes = None if null_arrays else (c_size_t * max(1, n))()
-            args = {"Binary": (vr_array, n, sizes, values, n),
-                    "Clock": (vr_array, n, values)}.get(kind, (vr_array, n, values, n))
-            if instance is None:
-                self.null_instance(function, *args)
+            self.other_type_call(slot_index, f"fmi3{io}{kind}", vrs, null_arrays, value)
+
+    @arguments(slot_index=slot, vrs=discrete_vrs, value=discrete_values,
+               io=st.sampled_from(("Set", "Set", "Get")))
+    def discrete_call(self, slot_index, vrs, value, io):
+        """The getter or setter that serves the discrete parameters vrs (other_types, which
+        calls every type's in turn, seldom sets one)."""
+        kind = {served: kind for kind, served in DISCRETE_TYPES.items()}[TYPE_OF[vrs[0]]]
+        self.other_type_call(slot_index, f"fmi3{io}{kind}", vrs, False, value)
+
+    def other_type_call(self, slot_index, function, vrs, null_arrays, value):
+        n = len(vrs)
+        instance, kind = self.pick(slot_index), function[len("fmi3Get"):]
+        vr_array = None if null_arrays else (c_uint32 * max(1, n))(*vrs)
+        element = {"String": c_char_p, "Binary": c_void_p, "Int32": c_int32,
+                   "Int64": c_int64, "Boolean": c_bool}.get(kind, c_double)
+        values = None if null_arrays else (element * max(1, n))(
+            *([value] * n if kind in DISCRETE_TYPES else []))
+        sizes = None if null_arrays else (c_size_t * max(1, n))()
+        args = {"Binary": (vr_array, n, sizes, values, n),
+                "Clock": (vr_array, n, values)}.get(kind, (vr_array, n, values, n))
+        if instance is None:
+            return self.null_instance(function, *args)
+        served = DISCRETE_TYPES.get(kind, "none")   # (no variable has type "none")
+        valid = not (null_arrays and n) and all(TYPE_OF.get(vr) == served for vr in vrs)
+        if function.startswith("fmi3Set") and n:
+            valid = valid and instance.snapshot.mode in (INSTANTIATED, INITIALIZATION) \
+                and all(discrete_allowed(NAME_OF[vr], value) for vr in vrs)
+        status = self.checked(instance, function, {OK} if valid else {ERROR}, *args)
+        if status != OK:
+            return
+        for i, vr in enumerate(vrs):
+            name = NAME_OF[vr]
+            if function.startswith("fmi3Set"):
+                instance.snapshot.values[name] = discrete_stored(name, value)
             else:
-                self.checked(instance, function, {OK} if n == 0 else {ERROR}, *args)
+                assert int(values[i]) == instance.snapshot.values[name], \
+                    f"{function}({name}) = {values[i]}, set {instance.snapshot.values[name]}"
 
     # -- co-simulation -------------------------------------------------------------------------
 

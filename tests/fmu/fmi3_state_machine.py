@@ -36,7 +36,7 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize
 
 from fmi3_library import (INTERMEDIATE_UPDATE, LOG, NOT_OFFERED, OTHER_TYPES, SIGNATURES,
                           IntermediateImporter, fmu3_path, load_fmi3_library)
-from fuzz_common import (CATEGORIES, DISCARD, ERROR, OK, SETTABLE, SLOTS, STATE_OUTPUTS,
+from fuzz_common import (CATEGORIES, DISCARD, ERROR, OK, SLOTS, START_VALUES, STATE_OUTPUTS,
                          STATUS_NAMES, VR, WARNING, Snapshot, Statistics, arguments,
                          category_lists, check_log, parameters_valid, slot)
 from hydrocyl.fmu.fmi3 import event_indicator_value_references, time_value_reference
@@ -108,7 +108,7 @@ INTERMEDIATE_INPUTS = (0.25, 150.0)   # U (1) and F_d (N) an intermediate update
 
 
 def fresh_snapshot() -> Snapshot:
-    return Snapshot(INSTANTIATED, 0.0, dict(SETTABLE))
+    return Snapshot(INSTANTIATED, 0.0, dict(START_VALUES))
 
 
 @dataclass

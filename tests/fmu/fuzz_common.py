@@ -45,7 +45,12 @@ STEPS = int(os.environ.get("HYDROCYL_FUZZ_STEPS", "40"))
 VARIABLES = plant_variables()
 VR = value_references(PLANT)
 NAME_OF = {vr: name for name, vr in VR.items()}
-SETTABLE = {v.name: v.start for v in VARIABLES if v.causality != "output"}
+# the Real inputs and parameters (set with fmi2SetReal, fmi3SetFloat64), with their defaults
+SETTABLE = {v.name: v.start for v in VARIABLES if v.causality != "output" and not v.discrete}
+# the Integer, Boolean and Enumeration parameters (FMI 2.0: fmi2SetInteger for an Enumeration)
+DISCRETE = {v.name: v for v in VARIABLES if v.discrete}
+TYPE_OF = {VR[v.name]: v.type for v in VARIABLES}   # value reference -> FMI 2.0 type
+START_VALUES = SETTABLE | {name: v.start for name, v in DISCRETE.items()}
 PARAMETERS = {v.name for v in VARIABLES if v.causality == "parameter"}
 STATE_OUTPUTS = ("y", "v", "p_A", "p_B", "z")   # the integrator's states: always finite
 
@@ -59,6 +64,32 @@ class Snapshot:
 
     def copy(self) -> "Snapshot":
         return Snapshot(self.mode, self.time, dict(self.values))
+
+
+def discrete_allowed(name: str, value: int) -> bool:
+    """Whether the FMU takes ``value`` for the discrete parameter ``name`` (a Boolean: any, every
+    value but 0 is true)."""
+    variable = DISCRETE[name]
+    if variable.type == "Boolean":
+        return True
+    try:
+        variable.value_of(value)
+    except ValueError:
+        return False
+    return True
+
+
+def discrete_stored(name: str, value: int) -> int:
+    """What the FMU holds after setting ``value`` (a Boolean: 0 or 1)."""
+    return int(value != 0) if DISCRETE[name].type == "Boolean" else value
+
+
+# value references of the discrete parameters, one or two of them: the calls of the other types
+# get these as often as any value references (of which few are theirs)
+discrete_vrs = st.lists(st.sampled_from(sorted(VR[name] for name in DISCRETE)), min_size=1,
+                        max_size=2)
+# the values a fuzz sets on a discrete parameter: every enumeration's items, some that are none
+discrete_values = st.sampled_from((0, 1, 2, 1, 0, -1, 3, 2**31 - 1, -2**31))
 
 
 def parameters_valid(values: dict[str, float]) -> bool:
@@ -196,6 +227,10 @@ point_offsets = st.sampled_from(("match", "match", "match", "rounding", "ahead",
 category_lists = st.lists(st.sampled_from(CATEGORIES + ("logFoo", "", "%s%s%s%n", "100%", None)),
                           max_size=4)
 start_parameters = st.dictionaries(settable_names, st.floats(0.8, 1.25), max_size=3)
+# the discrete parameters a normal start sets, mostly to values they take (every friction model
+# and solver), so that the runs visit them
+start_discrete = st.dictionaries(st.sampled_from(sorted(DISCRETE)), st.sampled_from((0, 1, 1, 2)),
+                                 max_size=2)
 step_counts = st.integers(1, 20)
 valve_signals = st.floats(-1.0, 1.0)
 forces = st.sampled_from((0.0, 0.0, 500.0, -2e4, 1e12, 1e300))   # N

@@ -22,6 +22,7 @@ from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback
 from hydrocyl.cosim.fmi3_plant import run_cosimulation_fmi3
 from hydrocyl.cosim.plant import PlantError
 from hydrocyl.fmu.fmi3 import DEFAULT_FMU3, build_fmu3
+from hydrocyl.cosim.plant import set_parameters
 from hydrocyl.models.parameters import input_names
 from hydrocyl.paths import PLANT_IDENTIFIER
 from support import OK, OUTPUTS, Plant
@@ -59,7 +60,8 @@ class Importer:
             intermediateUpdate=self._update,
             requiredIntermediateVariables=[self.vr[name] for name in required])
         self.slave.enterInitializationMode(startTime=0.0)
-        self.set(**(parameters or {}))
+        set_parameters(self.slave, {v.name: v for v in self.description.modelVariables},
+                       parameters or {})
         self.slave.exitInitializationMode()
         self.time = 0.0
 
@@ -110,7 +112,7 @@ def test_the_inputs_and_only_they_are_intermediate_variables(fmu3):
     assert marked == list(input_names())
 
 
-@pytest.mark.parametrize("solver", [0.0, 1.0], ids=["Dormand-Prince", "Rosenbrock"])
+@pytest.mark.parametrize("solver", ["Dormand-Prince", "Rosenbrock"])
 def test_a_first_order_hold_through_intermediate_update_is_the_fmi2_input_derivative(fmu3,
                                                                                        solver):
     """The same ramps of U and F_d: as 2.0 input derivatives and as intermediate values that the

@@ -63,11 +63,12 @@ def test_model_description_is_the_table_of_plant_toml():
     assert [u.variable.name for u in md.derivatives] == [f"der({s})" for s in states]
     for variable, entry in zip(md.modelVariables, table):
         assert variable.causality == entry.causality
+        assert variable.type == entry.type
         assert variable.unit == entry.unit
         assert variable.description == entry.description
         if entry.causality == "parameter":
             assert variable.variability == "fixed" and variable.initial == "exact"
-            assert float(variable.start) == entry.start
+            assert variable._python_type(variable.start) == entry.start
         elif entry.causality == "input":
             assert float(variable.start) == entry.start
         else:
@@ -115,7 +116,8 @@ def test_hand_written_c_holds_no_copy_of_a_default():
                      + PLANT_MODEL.header_files() if name != "solver.c")
     for variable in plant_variables():
         # small integers (the 2 of phi, the 1 of U_max) are everywhere in code
-        if variable.start is None or (variable.start.is_integer() and abs(variable.start) < 10):
+        if variable.start is None or (float(variable.start).is_integer()
+                                      and abs(variable.start) < 10):
             continue
         for spelling in {repr(variable.start), f"{variable.start:g}"}:
             assert not re.search(rf"(?<![\w.]){re.escape(spelling)}(?![\w.])", text), \

@@ -73,8 +73,16 @@ def test_unknown_value_references_outputs_and_fixed_parameters():
         ("setReal", ([999], [1.0]), ("999",)),
         ("setReal", ([value_references()["y"]], [0.1]), ("y", "output")),
         ("setReal", ([value_references()["m"]], [60.0]), ("m", "fixed")),
-        ("getInteger", ([1],), ("Real variables only",)),
-        ("setBoolean", ([1], [True]), ("unknown value reference",)),
+        ("getInteger", ([1],), ("fmi2GetInteger: y is a Real variable: use fmi2GetReal and "
+                                "fmi2SetReal",)),
+        ("setBoolean", ([999], [True]), ("unknown value reference 999",)),
+        ("setBoolean", ([value_references()["solver"]], [True]),
+         ("solver is an Enumeration variable: use fmi2GetInteger and fmi2SetInteger",)),
+        ("getReal", ([value_references()["solver"]],),
+         ("fmi2GetReal: solver is an Enumeration variable", "0 (Dormand-Prince) or 1 "
+          "(Rosenbrock)")),
+        ("setInteger", ([value_references()["friction_model"]], [1]),
+         ("friction_model", "fixed", "fmi2ExitInitializationMode")),
     ]:
         plant = Plant().start()
         _raises_error(getattr(plant.fmu, call), *args)

@@ -15,6 +15,9 @@ from hydrocyl.models.parameters import default_parameters, plant_variables
 from support import OUTPUTS, WARNING, Plant, fmu_path, model_description
 
 KNOWNS = [v.name for v in plant_variables() if v.causality in ("input", "parameter")]
+# each discrete parameter's values besides its default (every friction model, both solvers)
+OTHER_VALUES = {v.name: [value for _, value in v.items if value != v.start]
+                for v in plant_variables() if v.type == "Enumeration"}
 # a start away from rest, so that every term of the equations is non-zero
 MOVING_START = {"y_start": 0.2, "v_start": 0.05, "z_start": 0.01, "p_A_start": 5e6,
                 "p_B_start": 3e6}
@@ -45,13 +48,15 @@ def test_initial_unknowns_depend_on_exactly_the_listed_knowns_at_most():
     reference = _initial_outputs(base)
     defaults = default_parameters() | {"U": 0.0, "F_d": 0.0} | base
     for known in KNOWNS:
-        changed = _initial_outputs(base | {known: _perturbed(known, defaults[known])})
-        for name, before, after in zip(OUTPUTS, reference, changed):
-            if known not in declared[name]:
-                assert after == before, f"{name} changes with {known} but does not list it"
+        for value in OTHER_VALUES.get(known, [_perturbed(known, defaults[known])]):
+            changed = _initial_outputs(base | {known: value})
+            for name, before, after in zip(OUTPUTS, reference, changed):
+                if known not in declared[name]:
+                    assert after == before, f"{name} changes with {known} but does not list it"
     # and the lists are not empty claims: every output reacts to its own start value or inputs
     assert declared["y"] == {"y_start"} and declared["p_B"] == {"p_B_start"}
     assert "U" in declared["jerk"] and "F_d" in declared["a"]
+    assert "friction_model" in declared["F_f"]   # (the probe visits every friction model)
 
 
 def test_outputs_list_their_direct_feedthrough():

@@ -1,4 +1,5 @@
 import math
+import re
 
 import pytest
 
@@ -27,10 +28,12 @@ def test_default_initial_state_is_static_without_disturbance():
     ("y_start", math.nan, "y_start = nan is not finite"),
     ("no_such", 1.0, "unknown plant parameter 'no_such'"),
     ("p_r", 3e7, "p_0 = 20000000.0 must exceed p_r = 30000000.0"),
-    ("friction_model", 0.5, "friction_model = 0.5 must be one of 0 "),
+    ("friction_model", 0.5, "friction_model must be 0 (LuGre), 1 (Stribeck) or 2 (Karnopp), "
+                            "not 0.5"),
+    ("friction_model", "Coulomb", "friction_model must be one of LuGre, Stribeck, Karnopp"),
 ])
 def test_bad_parameters_are_named(name, value, message):
-    with pytest.raises(ValueError, match=message.replace("(", r"\(")):
+    with pytest.raises(ValueError, match=re.escape(message)):
         parameters.check_parameters({name: value})
 
 

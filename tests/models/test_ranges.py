@@ -23,7 +23,8 @@ def numeric_fields(prefix: str, cls) -> set[str]:
 def scenario_number_keys() -> set[str]:
     """Every key of a scenario file whose value is a number (or an array of numbers)."""
     keys = {"duration"}
-    keys |= {f"plant.{name}" for name in parameters.default_parameters()}
+    keys |= {f"plant.{v.name}" for v in parameters.plant_variables()
+             if v.causality == "parameter" and not v.discrete}
     keys |= {f"rough_model.{name}" for name in ROUGH_MODEL_PARAMETERS}
     keys |= {f"trajectory.{f.name}" for cls in TRAJECTORY_KINDS.values() for f in dataclasses.fields(cls)}
     keys |= {f"disturbance.{f.name}" for f in dataclasses.fields(Disturbance)}
@@ -51,7 +52,7 @@ def _has_range(key: str) -> bool:
 
 def test_plant_ranges_lie_within_plant_toml_checks_and_hold_the_defaults():
     for variable in parameters.plant_variables():
-        if variable.causality != "parameter":
+        if variable.causality != "parameter" or variable.discrete:
             continue
         entry = ranges.PLANT[variable.name]
         if variable.check == "positive":

@@ -174,3 +174,20 @@ def test_bench_plant_compares_at_comparable_accuracy(tmp_path):
         assert row["reference"]["max_scaled_error"] <= row["fmu"]["max_scaled_error"]
     errors = [row["fmu"]["max_scaled_error"] for row in report["by_accuracy"]]
     assert errors == sorted(errors, reverse=True)  # tighter tolerances, smaller errors
+
+
+@pytest.mark.parametrize("text, parsed", [("friction_model=Karnopp", ("friction_model", 2)),
+                                          ("friction_model=2", ("friction_model", 2)),
+                                          ("m=51", ("m", 51.0))])
+def test_fmu_parameter_takes_an_enumeration_by_item_name_or_value(text, parsed):
+    assert validate.parse_override(text) == parsed
+
+
+@pytest.mark.parametrize("text, message", [
+    ("friction_model=Coulomb", "must be one of LuGre, Stribeck, Karnopp"),
+    ("friction_model=1.5", r"must be 0 \(LuGre\), 1 \(Stribeck\) or 2 \(Karnopp\), not 1.5"),
+    ("m=heavy", "expected NAME=VALUE"),
+])
+def test_fmu_parameter_refuses_what_the_parameter_does_not_take(text, message):
+    with pytest.raises(UserError, match=message):
+        validate.parse_override(text)
