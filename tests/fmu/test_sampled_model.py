@@ -2,7 +2,8 @@
 controller (tests/fmu/sampled_model/: its table and its folder SampledPI/) without continuous
 states or event indicators, whose output is computed from its input and its discrete state, which
 each co-simulation step updates once. Both FMI versions are built by the same pipeline as the
-plant's FMUs, pass fmpy's validation, and step as the controller's equations say, bit for bit."""
+plant's FMUs, pass fmpy's validation, and step as the controller's equations say, bit for bit,
+with its Integer and Boolean parameters (the plant has Enumerations only)."""
 from __future__ import annotations
 
 import shutil
@@ -11,11 +12,13 @@ from pathlib import Path
 
 import fmpy
 import pytest
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE,
                        fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
 
+from hydrocyl.cosim.plant import set_parameters
 from hydrocyl.fmu import build as builder
 from hydrocyl.fmu.build import build_fmu
 from hydrocyl.fmu.fmi3 import build_fmu3
@@ -42,21 +45,26 @@ def fmus(tmp_path_factory):
     return {version: out / f"fmi{version}" / "SampledPI.fmu" for version in (2, 3)}
 
 
-def expected_outputs(k_p=2.0, k_i=50.0):
+def expected_outputs(k_p=2.0, k_i=50.0, reverse=False, decimation=1):
     """u at each communication point, from the controller's equations in the FMU's order of
-    operations: u = k_p e + k_i I there, then I += e h over the step (h as the FMU computes it,
-    the step's end minus its start)."""
+    operations: u = k_p e + k_i I there (negated when reverse), then at every decimation-th step
+    I += e h decimation (h as the FMU computes it, the step's end minus its start)."""
     integral, t, outputs = 0.0, 0.0, []
-    for e in ERRORS:
-        outputs.append(k_p * e + k_i * integral)
+    for k, e in enumerate(ERRORS, start=1):
+        u = k_p * e + k_i * integral
+        outputs.append(-u if reverse else u)
         t_end = t + STEP
-        integral += e * (t_end - t)
+        if k % decimation == 0:
+            integral += e * (t_end - t) * decimation
         t = t_end
     return outputs
 
 
-def run(fmu_file, version, start=None):
-    """u at each communication point: e set there, u read, then one doStep."""
+def run(fmu_file, version, start=None, read_back=None):
+    """u at each communication point: e set there, u read, then one doStep. ``start``: the
+    parameters, each set by its type (an Integer with fmi2SetInteger, fmi3SetInt32; a Boolean
+    with fmi2SetBoolean, fmi3SetBoolean); ``read_back``: a dict that gets the discrete
+    parameters' values as the FMU's getters return them after initialization."""
     md = fmpy.read_model_description(str(fmu_file))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     slave_class = FMU2Slave if version == 2 else FMU3Slave
@@ -67,10 +75,13 @@ def run(fmu_file, version, start=None):
                  else (slave.getFloat64, slave.setFloat64))
     if version == 2:
         slave.setupExperiment(startTime=0.0)
-    for name, value in (start or {}).items():
-        set_([vr[name]], [value])
+    set_parameters(slave, {v.name: v for v in md.modelVariables}, start or {})
     slave.enterInitializationMode() if version == 2 else slave.enterInitializationMode(startTime=0.0)
     slave.exitInitializationMode()
+    if read_back is not None:
+        read_back["reverse"] = slave.getBoolean([vr["reverse"]])[0]
+        read_back["decimation"] = (slave.getInteger if version == 2 else slave.getInt32)(
+            [vr["decimation"]])[0]
     outputs, t = [], 0.0
     for e in ERRORS:
         set_([vr["e"]], [e])
@@ -98,6 +109,23 @@ def test_both_versions_step_as_the_equations_say_bit_for_bit(fmus):
     assert run(fmus[2], 2) == expected_outputs()
     assert run(fmus[3], 3) == expected_outputs()
     assert run(fmus[2], 2, {"k_p": 0.5, "k_i": 3.0}) == expected_outputs(0.5, 3.0)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_its_integer_and_boolean_parameters_are_set_read_and_act(fmus, version):
+    """The table's Integer (decimation, 1 to 1000) and Boolean (reverse) parameters: declared
+    as FMI's Integer and Boolean (3.0: Int32, Boolean), set and read with their functions, and
+    acting as the equations say, bit for bit; a value beyond the Integer's bounds is refused."""
+    md = fmpy.read_model_description(str(fmus[version]))
+    types = {v.name: (v.type, v.min, v.max, v.start) for v in md.modelVariables}
+    assert types["decimation"] == ("Integer" if version == 2 else "Int32", "1", "1000", "1")
+    assert types["reverse"][0] == "Boolean" and types["reverse"][3] in ("false", False)
+    read_back = {}
+    assert run(fmus[version], version, {"k_p": 0.5, "reverse": True, "decimation": 3},
+               read_back) == expected_outputs(0.5, 50.0, True, 3)
+    assert read_back == {"reverse": True, "decimation": 3}
+    with pytest.raises(FMICallException):
+        run(fmus[version], version, {"decimation": 0})
 
 
 def test_the_discrete_state_is_part_of_the_fmu_state(fmus):

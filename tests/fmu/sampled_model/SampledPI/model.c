@@ -1,11 +1,13 @@
-/* u = k_p e + k_i I, with I += e h once per communication step h (forward Euler, as a digital
- * controller sums its samples). */
+/* u = k_p e + k_i I (negated when reverse), with I += e h decimation once every decimation-th
+ * communication step h (forward Euler, as a digital controller sums its samples, here at a
+ * lower rate: the table's Integer and Boolean parameters). */
 #include <math.h>
 
 #include "model_interface.h"
 
 static double command(const ModelVariables *v, const double memory[MEMORY_LENGTH]) {
-    return v->k_p * v->e + v->k_i * memory[MEMORY_INTEGRAL];
+    const double u = v->k_p * v->e + v->k_i * memory[MEMORY_INTEGRAL];
+    return v->reverse ? -u : u;
 }
 
 void model_outputs(const ModelVariables *v, const double x[STATES_LENGTH],
@@ -19,7 +21,9 @@ void model_update_discrete_state(const ModelVariables *v, double t, double step,
                                  const double x[STATES_LENGTH], double memory[MEMORY_LENGTH],
                                  ModelWarning warning, void *context) {
     (void)t, (void)x, (void)warning, (void)context;
-    memory[MEMORY_INTEGRAL] += v->e * step;
+    memory[MEMORY_STEPS] += 1.0;
+    if (fmod(memory[MEMORY_STEPS], v->decimation) == 0.0)
+        memory[MEMORY_INTEGRAL] += v->e * step * v->decimation;
 }
 
 void model_observe(const ModelVariables *v, double t, const double x[STATES_LENGTH],

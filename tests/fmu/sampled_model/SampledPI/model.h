@@ -5,8 +5,9 @@
 
 #include "model_variables.h"
 
-/* The model's memory: the integral I of the error, and whether the command was beyond
-   +-u_limit (1) or not (0) at the last step, so that each excursion is warned once. */
-enum { MEMORY_INTEGRAL, MEMORY_ABOVE_LIMIT, MODEL_N_MEMORY };
+/* The model's memory: the integral I of the error, whether the command was beyond +-u_limit (1)
+   or not (0) at the last step, so that each excursion is warned once, and the number of steps
+   taken (the integral's decimation). */
+enum { MEMORY_INTEGRAL, MEMORY_ABOVE_LIMIT, MEMORY_STEPS, MODEL_N_MEMORY };
 
 #endif
