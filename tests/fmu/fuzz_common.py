@@ -49,7 +49,8 @@ NAME_OF = {vr: name for name, vr in VR.items()}
 SETTABLE = {v.name: v.start for v in VARIABLES if v.causality != "output" and not v.discrete}
 # the Integer, Boolean and Enumeration parameters (FMI 2.0: fmi2SetInteger for an Enumeration)
 DISCRETE = {v.name: v for v in VARIABLES if v.discrete}
-TYPE_OF = {VR[v.name]: v.type for v in VARIABLES}   # value reference -> FMI 2.0 type
+# value reference -> FMI 2.0 type (the derivatives der(x) are Real)
+TYPE_OF = {vr: DISCRETE[name].type if name in DISCRETE else "Real" for name, vr in VR.items()}
 START_VALUES = SETTABLE | {name: v.start for name, v in DISCRETE.items()}
 PARAMETERS = {v.name for v in VARIABLES if v.causality == "parameter"}
 STATE_OUTPUTS = ("y", "v", "p_A", "p_B", "z")   # the integrator's states: always finite
