@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "hydrocyl.cli.plot",
     "hydrocyl.cli.reproduce",
     "hydrocyl.cli.sweep",
+    "hydrocyl.cli.contest",
     "hydrocyl.cli.friction_study",
     "hydrocyl.cli.realism_study",
     "hydrocyl.cli.stiff_study",
