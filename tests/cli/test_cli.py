@@ -8,7 +8,7 @@ from hydrocyl import cli
 
 # The commands of the README, in the order of the work.
 COMMANDS = ["build-fmu", "validate", "export-fmu", "cross-check", "run", "plot", "reproduce",
-            "sweep", "friction-study", "realism-study", "stiff-study", "input-hold-study", "bench"]
+            "sweep", "contest", "friction-study", "realism-study", "stiff-study", "input-hold-study", "bench"]
 
 
 def listed_commands(help_text: str) -> dict[str, str]:
