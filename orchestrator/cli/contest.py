@@ -2,15 +2,14 @@
 accuracy against valve effort, robustness over sampled plants (docs/contest.md)."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from hydrocyl.cli.sweep import make_executor
 from hydrocyl.errors import UserError
 from hydrocyl.paths import DEFAULT_FMU
-from hydrocyl.studies.contest import (CONTEST_FILE, load_contest, planned_runs, result_from_json,
+from hydrocyl.studies.contest import (CONTEST_FILE, load_contest, planned_runs, read_result,
                                      run_contest, write_all)
-from hydrocyl.studies.contest.report import RESULT_FILE
+from hydrocyl.studies.contest.report import RUN_FILE
 from hydrocyl.studies.run import output_folder
 
 
@@ -37,8 +36,9 @@ def register(subparsers) -> None:
                         help="on Dask, without a worker for --worker-timeout: keep waiting (default) or give up")
     parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"the plant FMU (default: {DEFAULT_FMU})")
     parser.add_argument("--rewrite", action="store_true",
-                        help="run nothing: write the reports and figures again from OUT/contest.json "
-                        "(of an earlier call with the same contest file and --quick)")
+                        help="run nothing: write the reports and figures again from OUT's fronts.csv, "
+                        "robustness.csv and contest_run.json (of an earlier call with the same "
+                        "contest file and --quick)")
     parser.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
     parser.set_defaults(func=main)
 
@@ -47,10 +47,11 @@ def main(args) -> int:
     spec = load_contest(args.spec, quick=args.quick)
     output_folder(args.out)
     if args.rewrite:
-        saved = args.out / RESULT_FILE
-        if not saved.is_file():
-            raise UserError(f"--rewrite: no {saved} (written by an earlier hydrocyl contest --out {args.out})")
-        result = result_from_json(json.loads(saved.read_text()))
+        missing = [n for n in ("fronts.csv", "robustness.csv", RUN_FILE) if not (args.out / n).is_file()]
+        if missing:
+            raise UserError(f"--rewrite: no {args.out / missing[0]} (written by an earlier "
+                            f"hydrocyl contest --out {args.out})")
+        result = read_result(spec, args.out)
         for path in write_all(spec, result, args.out):
             print(f"wrote {path}")
         return 0

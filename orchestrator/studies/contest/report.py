@@ -2,14 +2,16 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.studies.contest import families
 from hydrocyl.studies.contest.fronts import EFFORT, ERROR, best_at, pareto
-from hydrocyl.studies.contest.runner import ContestResult, cases, result_json
+from hydrocyl.studies.contest.runner import METRICS, Case, ContestResult, cases
 from hydrocyl.studies.contest.spec import ContestSpec
 from hydrocyl.studies.output_files import replacing, write_json
 
@@ -24,7 +26,8 @@ ROBUSTNESS_COLUMNS = ("controller", "plant", "scenario", "noise", "sample", "pos
 # bounds, then the baselines.
 ORDER = ("varying", "fixed", "none", "model_rough", "model_exact", "pid", "feedforward")
 ADAPTIVE = ("varying", "fixed")
-RESULT_FILE = "contest.json"  # every row, from which --rewrite writes the reports again
+BOUND = "model_exact"  # the exact plant and the measured disturbance: a bound, not a rival
+RUN_FILE = "contest_run.json"  # how the run went: its time, runs and executor (read by --rewrite)
 
 
 def _ordered(spec: ContestSpec) -> list[str]:
@@ -122,7 +125,8 @@ def write_tuned(spec: ContestSpec, result: ContestResult, path: Path) -> Path:
                            ("position_error_rms_m", row[ERROR]),
                            ("valve_total_variation_per_s", row[EFFORT])):
             lines.append(f"{key} = {_toml_value(value)}")
-        keys = families.controller_keys(entry["controller"], row["parameters"], 1e-3)
+        delta = load_scenario(case.scenario).controller.delta
+        keys = families.controller_keys(entry["controller"], row["parameters"], delta)
         lines.append("set = { " + ", ".join(f'"{k}" = {_toml_value(v)}' for k, v in keys.items()) + " }")
         lines.append("")
     with replacing(path) as f:
@@ -161,12 +165,14 @@ def findings(spec: ContestSpec, result: ContestResult) -> list[str]:
              "Effort: the valve signal's total variation per second of run (1/s). A dash: no "
              "setting of the family keeps within the budget. `ratio`: the best of varying and "
              "fixed (the paper's method) over the best of the others; below 1 the paper's "
-             "method wins.", ""]
+             "method wins. `ratio without model_exact`: the same against the others but "
+             "model_exact, which has the exact plant and the measured disturbance (the bound a "
+             "perfect model gives, not a controller one can build).", ""]
     for plant in spec.plants:
         for noise in spec.noise_cases:
             lines += [f"### {plant} plant, noise {noise}", "",
-                      "| scenario | budget (1/s) | " + " | ".join(modes) + " | best | ratio |",
-                      "|---|---|" + "---|" * (len(modes) + 2)]
+                      "| scenario | budget (1/s) | " + " | ".join(modes) + " | best | ratio | ratio without model_exact |",
+                      "|---|---|" + "---|" * (len(modes) + 3)]
             for scenario in spec.scenarios:
                 rows = [r for r in result.rows if (r["plant"], r["scenario"], r["noise"]) == (plant, scenario, noise)
                         and r["stage"] != "ziegler_nichols"]
@@ -176,10 +182,12 @@ def findings(spec: ContestSpec, result: ContestResult) -> list[str]:
                     found = {m: b[ERROR] for m, b in bests.items() if b}
                     winner = min(found, key=found.get) if found else "-"
                     ours = [found[m] for m in ADAPTIVE if m in found]
-                    others = [v for m, v in found.items() if m not in ADAPTIVE]
-                    ratio = f"{min(ours) / min(others):.3g}" if ours and others else "-"
+                    ratios = []
+                    for excluded in (ADAPTIVE, ADAPTIVE + (BOUND,)):
+                        others = [v for m, v in found.items() if m not in excluded]
+                        ratios.append(f"{min(ours) / min(others):.3g}" if ours and others else "-")
                     lines.append(f"| {scenario} | {budget:g} | " + " | ".join(cells)
-                                 + f" | {winner} | {ratio} |")
+                                 + f" | {winner} | " + " | ".join(ratios) + " |")
             lines.append("")
     lines += ["## Who holds the overall front", "",
               "Per case, the families whose settings make up the front of all families' settings "
@@ -199,7 +207,8 @@ def findings(spec: ContestSpec, result: ContestResult) -> list[str]:
               + ", ".join(f"{k} ±{v:.0%}" for k, v in spec.robustness_ranges.items())
               + f". Diverged: failed, or a position error above {spec.diverged_error * 1e3:g} mm; "
               f"saturated: |U| at U_max more than {spec.saturated_share:.0%} of the run. RMS error "
-              "in mm over the runs that neither diverged nor saturated.", "",
+              "in mm over the runs that did not diverge (the saturated ones included). "
+              "model_exact knows each sampled plant: it is the bound, not a rival.", "",
               "| plant | scenario | controller | median | 90 % | worst | diverged | saturated | runs |",
               "|---|---|---|---|---|---|---|---|---|"]
     for plant in spec.plants:
@@ -209,7 +218,7 @@ def findings(spec: ContestSpec, result: ContestResult) -> list[str]:
                 if not rows:
                     lines.append(f"| {plant} | {scenario} | {mode} | no setting within the budget | | | | | 0 |")
                     continue
-                ok = np.array([r[ERROR] for r in rows if r["status"] == "completed"])
+                ok = np.array([r[ERROR] for r in rows if r["status"] != "diverged"])
                 stats = [_mm(float(np.median(ok))), _mm(float(np.quantile(ok, 0.9))), _mm(float(ok.max()))] \
                     if ok.size else ["-"] * 3
                 counts = [sum(r["status"] == s for r in rows) for s in ("diverged", "saturated")]
@@ -293,8 +302,9 @@ def plot_robustness(spec: ContestSpec, result: ContestResult, path: Path) -> Pat
 def write_all(spec: ContestSpec, result: ContestResult, out: Path) -> list[Path]:
     """Every file of the contest in ``out``."""
     mark_fronts(spec, result)
-    write_json(result_json(result), out / RESULT_FILE)
-    written = [out / RESULT_FILE, write_fronts(spec, result, out / "fronts.csv"),
+    write_json({"seconds": result.seconds, "runs": result.runs, "workers": result.workers,
+                "executor": result.executor}, out / RUN_FILE)
+    written = [out / RUN_FILE, write_fronts(spec, result, out / "fronts.csv"),
                write_robustness(spec, result, out / "robustness.csv"),
                write_tuned(spec, result, out / "tuned.toml"),
                write_findings(spec, result, out / "contest.md")]
@@ -304,3 +314,41 @@ def write_all(spec: ContestSpec, result: ContestResult, out: Path) -> list[Path]
     if result.robustness:
         written.append(plot_robustness(spec, result, out / "robustness.png"))
     return written
+
+
+def read_result(spec: ContestSpec, out: Path) -> ContestResult:
+    """The result that wrote ``out``'s fronts.csv, robustness.csv and contest_run.json, as
+    write_all had it (floats are written exactly), for writing the reports again."""
+    numbers = {name.replace(".", "_") for name in METRICS} | {"valve_total_variation_per_s"}
+
+    def value(key: str, text: str):
+        if key == "lockup_episodes" and text:
+            return int(text)
+        return float(text) if text and (key in numbers or key in parameters) else (
+            math.nan if key in numbers else text)
+
+    def rows_of(name: str, extra: set[str]) -> list[dict]:
+        with open(out / name, newline="") as f:
+            rows = list(csv.DictReader(f))
+        result = []
+        for index, row in enumerate(rows):
+            row = {k: (float(v) if k in extra and v else value(k, v)) for k, v in row.items()}
+            row["case"] = Case(row["plant"], row["scenario"], row["noise"])
+            row["index"] = index
+            result.append(row)
+        return result
+
+    parameters = {d.name for dims in spec.families.values() for d in dims}
+    rows = rows_of("fronts.csv", {"search_budget_per_s"})
+    for row in rows:
+        names = [d.name for d in spec.families[row["controller"]]]
+        row["parameters"] = {} if row["stage"] == "ziegler_nichols" else {n: row[n] for n in names}
+        row["search_budget_per_s"] = row["search_budget_per_s"] or None
+        for key in ("family_front", "overall_front", "best_at_budget_per_s"):
+            del row[key]
+    robustness = rows_of("robustness.csv", set(spec.robustness_ranges))
+    for row in robustness:
+        row["sample"] = int(row["sample"])
+    run = json.loads((out / RUN_FILE).read_text())
+    return ContestResult(rows=rows, robustness=robustness, seconds=run["seconds"], runs=run["runs"],
+                         workers=run["workers"], executor=run["executor"])

@@ -63,25 +63,6 @@ class ContestResult:
     executor: str = ""
 
 
-def result_json(result: ContestResult) -> dict:
-    """The result as JSON (contest.json), from which the reports can be written again."""
-    strip = lambda rows: [{k: v for k, v in r.items() if k != "case"} for r in rows]
-    return {"rows": strip(result.rows), "robustness": strip(result.robustness),
-            "seconds": result.seconds, "runs": result.runs, "workers": result.workers,
-            "executor": result.executor}
-
-
-def result_from_json(data: dict) -> ContestResult:
-    numbers = {name.replace(".", "_") for name in METRICS} | {"valve_total_variation_per_s"}
-
-    def cased(rows):  # strict JSON wrote NaN as null
-        return [r | {k: math.nan for k in numbers if k in r and r[k] is None}
-                | {"case": Case(r["plant"], r["scenario"], r["noise"])} for r in rows]
-    return ContestResult(rows=cased(data["rows"]), robustness=cased(data["robustness"]),
-                         seconds=data["seconds"], runs=data["runs"], workers=data["workers"],
-                         executor=data["executor"])
-
-
 def seeded(spec: ContestSpec, *names) -> np.random.Generator:
     return np.random.default_rng([spec.seed, *(zlib.crc32(str(n).encode()) for n in names)])
 
@@ -124,6 +105,7 @@ class _Contest:
         self.seen: dict[str, dict] = {}
         self.contexts: dict[Case, RunContext] = {}
         self.durations: dict[Case, float] = {}
+        self.periods: dict[Case, float] = {}
         self.ran = 0
 
     # -- the cases' scenarios ----------------------------------------------------------------
@@ -148,7 +130,8 @@ class _Contest:
                 sweep=f"contest {case.name}", scenario_raw=raw, scenario_name=case.scenario,
                 scenario_source=source, overrides=overrides, metrics=METRICS, fail_above={},
                 fmu=self.fmu)
-            self.durations[case] = scenario_with(raw, overrides, case.scenario, source).duration
+            scenario = scenario_with(raw, overrides, case.scenario, source)
+            self.durations[case], self.periods[case] = scenario.duration, scenario.controller.delta
         return self.contexts[case]
 
     # -- running -----------------------------------------------------------------------------
@@ -185,11 +168,10 @@ class _Contest:
 
     def request(self, case: Case, mode: str, setting: dict | None, stage: str,
                 budget: float | None) -> tuple[Case, dict, dict]:
-        delta = 1e-3
         row = {"case": case, "plant": case.plant, "scenario": case.scenario, "noise": case.noise,
                "controller": mode, "setting": families.label(setting), "parameters": setting or {},
                "stage": stage, "search_budget_per_s": budget, "duration_s": None}
-        return case, row, families.controller_keys(mode, setting, delta)
+        return case, row, families.controller_keys(mode, setting, self.periods[case])
 
     def tune(self) -> None:
         spec = self.spec
@@ -271,7 +253,7 @@ class _Contest:
                     if tuned is None:
                         self.progress.add(spec.samples)
                         continue
-                    keys = families.controller_keys(mode, tuned["parameters"], 1e-3)
+                    keys = families.controller_keys(mode, tuned["parameters"], self.periods[case])
                     for sample in range(spec.samples):
                         sampled = {key: value * float(f[sample]) for key, value, f in draws}
                         row = {"case": case, "controller": mode, "plant": plant,
