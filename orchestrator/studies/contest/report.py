@@ -171,8 +171,8 @@ def findings(spec: ContestSpec, result: ContestResult) -> list[str]:
     for plant in spec.plants:
         for noise in spec.noise_cases:
             lines += [f"### {plant} plant, noise {noise}", "",
-                      "| scenario | budget (1/s) | " + " | ".join(modes) + " | best | ratio | ratio without model_exact |",
-                      "|---|---|" + "---|" * (len(modes) + 3)]
+                      "| scenario | budget (1/s) | " + " | ".join(modes) + " | best | best without model_exact | ratio | ratio without model_exact |",
+                      "|---|---|" + "---|" * (len(modes) + 4)]
             for scenario in spec.scenarios:
                 rows = [r for r in result.rows if (r["plant"], r["scenario"], r["noise"]) == (plant, scenario, noise)
                         and r["stage"] != "ziegler_nichols"]
@@ -181,13 +181,15 @@ def findings(spec: ContestSpec, result: ContestResult) -> list[str]:
                     cells = [_mm(b[ERROR]) if b else "-" for b in bests.values()]
                     found = {m: b[ERROR] for m, b in bests.items() if b}
                     winner = min(found, key=found.get) if found else "-"
+                    buildable = {m: v for m, v in found.items() if m != BOUND}
+                    runner_up = min(buildable, key=buildable.get) if buildable else "-"
                     ours = [found[m] for m in ADAPTIVE if m in found]
                     ratios = []
                     for excluded in (ADAPTIVE, ADAPTIVE + (BOUND,)):
                         others = [v for m, v in found.items() if m not in excluded]
                         ratios.append(f"{min(ours) / min(others):.3g}" if ours and others else "-")
                     lines.append(f"| {scenario} | {budget:g} | " + " | ".join(cells)
-                                 + f" | {winner} | " + " | ".join(ratios) + " |")
+                                 + f" | {winner} | {runner_up} | " + " | ".join(ratios) + " |")
             lines.append("")
     lines += ["## Who holds the overall front", "",
               "Per case, the families whose settings make up the front of all families' settings "
