@@ -204,11 +204,11 @@ class _Contest:
             for mode in spec.families:
                 for budget in spec.budgets:
                     best = best_at(self.family_rows(case, mode), budget)
+                    if best is None:  # nothing to scale: the planned runs are not needed
+                        self.progress.add(len(spec.scalings))
+                        continue
                     for factor in spec.scalings:
-                        setting = None if best is None else families.scaled(mode, best["parameters"], factor)
-                        if setting is None:
-                            self.progress.add()
-                            continue
+                        setting = families.scaled(mode, best["parameters"], factor)
                         requests.append(self.request(case, mode, setting, "scaling", budget))
         self.add(requests)
 
