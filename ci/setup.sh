@@ -33,3 +33,5 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ "$lock" -nt "$stamp
 fi
 echo "== building the plant FMU"
 .venv/bin/hydrocyl build-fmu
+echo "== building the controller FMU"
+.venv/bin/hydrocyl build-fmu --model fmu_src/AdaptiveController --table models/controller.toml

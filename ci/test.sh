@@ -8,6 +8,8 @@ cd "$(dirname "$0")/.."
 bash ci/setup.sh
 echo "== validation of the plant FMU against the Python reference"
 bash ci/validate.sh
+echo "== validation of the controller FMU against the Python controller (Figs. 1-3)"
+.venv/bin/hydrocyl validate-controller
 echo "== memory check of the plant FMU"
 bash ci/memcheck.sh
 echo "== the win64 binary under wine against the linux64 binary"

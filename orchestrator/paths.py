@@ -31,6 +31,9 @@ PACKAGED_FMUS = PACKAGE / "fmus"
 BUILD_DIR = CHECKOUT / "build" if CHECKOUT else Path("build")
 PLANT_IDENTIFIER = "HydraulicCylinderLuGre"
 PLANT_SOURCES = FMU_SOURCES / PLANT_IDENTIFIER
+# the adaptive controller's FMU (docs/controller-fmu.md)
+CONTROLLER_IDENTIFIER = "AdaptiveController"
+CONTROLLER_SOURCES = FMU_SOURCES / CONTROLLER_IDENTIFIER
 FMI_VERSIONS = (2, 3)
 
 

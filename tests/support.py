@@ -23,7 +23,8 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
 
 from hydrocyl.fmu.build import build_fmu
 from hydrocyl.models.parameters import output_names
-from hydrocyl.paths import DEFAULT_FMU, PLANT_IDENTIFIER
+from hydrocyl.fmu.model import CONTROLLER_MODEL
+from hydrocyl.paths import CONTROLLER_IDENTIFIER, DEFAULT_FMU, PLANT_IDENTIFIER, built_fmu
 
 OUTPUTS = output_names()
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
@@ -55,6 +56,15 @@ def fmu_path() -> Path:
     """The FMU as `hydrocyl build-fmu` builds it (skipped when up to date)."""
     build_fmu(DEFAULT_FMU)
     return DEFAULT_FMU
+
+
+@cache
+def controller_fmu_path() -> Path:
+    """The controller FMU as `hydrocyl build-fmu --model fmu_src/AdaptiveController` builds it
+    (skipped when up to date), once per process."""
+    path = built_fmu(2, CONTROLLER_IDENTIFIER)
+    build_fmu(path, model=CONTROLLER_MODEL)
+    return path
 
 
 @cache

@@ -16,6 +16,7 @@ from hydrocyl.errors import UserError
 COMMAND_MODULES = (
     "hydrocyl.cli.build_fmu",
     "hydrocyl.cli.validate",
+    "hydrocyl.cli.validate_controller",
     "hydrocyl.cli.export_fmu",
     "hydrocyl.cli.cross_check",
     "hydrocyl.cli.run",

@@ -31,6 +31,7 @@ from hydrocyl.control.baselines import build_controller
 from hydrocyl.control.controller import Controller
 from hydrocyl.errors import UserError
 from hydrocyl.paths import DEFAULT_FMU
+from hydrocyl.cosim.controller_fmu import FmuController, controller_parameters
 from hydrocyl.cosim.plant import OUTPUTS, FmuPlant, PlantError
 from hydrocyl.control.noise import CHANNELS, channel_key, standard_normals
 from hydrocyl.cosim.recorder import MemoryRecorder, Recorder
@@ -116,7 +117,8 @@ SIGNALS = SignalLatch()
 
 def simulate(scenario: Scenario, *, mode: str | None = None, noisy: bool = False,
              fmu: str | Path = DEFAULT_FMU, progress: bool = False,
-             recorders: Sequence[Recorder] | None = None) -> RunResult:
+             recorders: Sequence[Recorder] | None = None,
+             controller_fmu: str | Path | None = None) -> RunResult:
     """Run one closed-loop scenario and return what it recorded.
 
     mode overrides the scenario's controller mode (hydrocyl.control.controller.MODES); noisy
@@ -126,9 +128,12 @@ def simulate(scenario: Scenario, *, mode: str | None = None, noisy: bool = False
     stays empty, so memory does not grow with the duration. A plant that refuses its parameters
     raises PlantError (nothing ran); a plant failure while stepping, a recorder's OSError (a full
     disk), or SIGINT/SIGTERM ends the run early with everything recorded up to then (see
-    RunResult.status).
+    RunResult.status). ``controller_fmu``: the controller FMU (hydrocyl.cosim.controller_fmu)
+    in place of the Python controller, for the adaptive modes; it applies the sensor noise
+    itself.
     """
-    return ClosedLoop(scenario, mode=mode, noisy=noisy, fmu=fmu).run(progress, recorders=recorders)
+    return ClosedLoop(scenario, mode=mode, noisy=noisy, fmu=fmu,
+                      controller_fmu=controller_fmu).run(progress, recorders=recorders)
 
 
 class ClosedLoop:
@@ -143,7 +148,7 @@ class ClosedLoop:
     """
 
     def __init__(self, scenario: Scenario, *, mode: str | None = None, noisy: bool = False,
-                 fmu: str | Path = DEFAULT_FMU) -> None:
+                 fmu: str | Path = DEFAULT_FMU, controller_fmu: str | Path | None = None) -> None:
         if mode is not None:
             scenario = scenario.with_mode(mode)
         self.scenario = scenario
@@ -154,8 +159,11 @@ class ClosedLoop:
             raise UserError(f"{scenario.name}: duration = {scenario.duration:g} s is shorter than one "
                             f"control period (delta = {settings.delta:g} s): the run would have no step")
         self.columns = run_columns()
-        self.controller = build_controller(settings, scenario.rough_model_parameters(),
-                                           scenario.plant_parameters())
+        if controller_fmu is None:
+            self.controller = build_controller(settings, scenario.rough_model_parameters(),
+                                               scenario.plant_parameters())
+        else:
+            self.controller = FmuController(controller_parameters(scenario, noisy), controller_fmu)
         self.stepping_seconds = math.nan
         self.plant = FmuPlant(fmu, scenario.plant_overrides(), scenario.variables)
 
@@ -173,7 +181,8 @@ class ClosedLoop:
         settings = scenario.controller
         delta, steps = settings.delta, self.steps
         use_analytic_jerk = settings.jerk_source == "analytic"
-        inputs = _BlockInputs(scenario, self.noisy)
+        # (a controller that applies the sensor noise itself gets the true measurements)
+        inputs = _BlockInputs(scenario, self.noisy and not getattr(controller, "APPLIES_SENSOR_NOISE", False))
         resolution = inputs.position_resolution
         # the U computed but not yet at the valve, oldest first (control_delay of them)
         delay = settings.control_delay
@@ -252,6 +261,8 @@ class ClosedLoop:
                 bar.close()
             plant_messages = list(plant.messages)
             plant.close()
+            if hasattr(controller, "close"):
+                controller.close()
 
         if block is not None:
             # A step that failed recorded its measurements before the failure: keep them.

@@ -12,7 +12,7 @@ from pathlib import Path
 from hydrocyl.errors import UserError
 from hydrocyl.models.parameters import PLANT
 from hydrocyl.models.table import ModelTable
-from hydrocyl.paths import GENERIC_SOURCES, PLANT_SOURCES
+from hydrocyl.paths import CONTROLLER_IDENTIFIER, CONTROLLER_SOURCES, GENERIC_SOURCES, PLANT_SOURCES
 
 GENERATED_HEADER = "model_variables.h"
 # The generic layer's files in an FMU of either FMI version (each adds its own API layer).
@@ -79,3 +79,6 @@ class FmuModel:
 
 
 PLANT_MODEL = FmuModel(PLANT_SOURCES, PLANT)
+# the adaptive controller (docs/controller-fmu.md), its table beside the plant's
+CONTROLLER_MODEL = FmuModel(CONTROLLER_SOURCES, ModelTable(PLANT.path.with_name("controller.toml"),
+                                                           CONTROLLER_IDENTIFIER))

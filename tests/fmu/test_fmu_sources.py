@@ -13,28 +13,33 @@ import pytest
 from hydrocyl.models.parameters import plant_variables
 from hydrocyl.fmu import build as builder
 from hydrocyl.fmu.header import SOLVER_PARAMETERS, header_is_current
-from hydrocyl.fmu.model import GENERIC_HEADER_FILES, PLANT_MODEL, PROBE_SOURCE, FmuModel
+from hydrocyl.fmu.model import (CONTROLLER_MODEL, GENERIC_HEADER_FILES, PLANT_MODEL, PROBE_SOURCE,
+                                FmuModel)
 from hydrocyl.fmu.structure import derive_model_structure
-from hydrocyl.paths import FMU_SOURCES, GENERIC_SOURCES, PLANT_IDENTIFIER, PLANT_SOURCES
+from hydrocyl.paths import (CONTROLLER_IDENTIFIER, FMU_SOURCES, GENERIC_SOURCES, PLANT_IDENTIFIER,
+                            PLANT_SOURCES)
 from support import Plant, fmu_path
 
 GENERIC_FILES = sorted(path.name for path in GENERIC_SOURCES.iterdir())
 
 
-def test_committed_header_is_current():
-    assert header_is_current(PLANT_MODEL), (
-        f"{PLANT_MODEL.committed_header} is not what models/plant.toml gives: run "
-        "`.venv/bin/hydrocyl build-fmu --write-header` and commit it")
+@pytest.mark.parametrize("model", [PLANT_MODEL, CONTROLLER_MODEL], ids=lambda m: m.identifier)
+def test_committed_header_is_current(model):
+    assert header_is_current(model), (
+        f"{model.committed_header} is not what {model.table.path.name} gives: run "
+        "`.venv/bin/hydrocyl build-fmu --write-header` (with the model's --model and --table) "
+        "and commit it")
 
 
 def test_fmu_src_holds_the_generic_layer_and_one_folder_per_model():
     assert sorted(p.name for p in FMU_SOURCES.iterdir() if p.is_dir() and p.name != "build") == \
-        sorted(["generic", PLANT_IDENTIFIER])
+        sorted(["generic", PLANT_IDENTIFIER, CONTROLLER_IDENTIFIER])
     # every file is the generic layer's or the model's, and each FMU version takes all of them
     # but the other version's API and the build's dependency probe
-    assert set(PLANT_MODEL.source_files(2) + PLANT_MODEL.source_files(3)
-               + PLANT_MODEL.header_files()) | {PROBE_SOURCE} == \
-        set(GENERIC_FILES) | {"model.c", "model.h"}
+    for model in (PLANT_MODEL, CONTROLLER_MODEL):
+        assert set(model.source_files(2) + model.source_files(3)
+                   + model.header_files()) | {PROBE_SOURCE} == \
+            set(GENERIC_FILES) | {"model.c", "model.h"}
     assert set(GENERIC_HEADER_FILES) <= set(GENERIC_FILES)
 
 

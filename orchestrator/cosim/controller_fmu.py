@@ -1,0 +1,168 @@
+"""The adaptive controller as an FMU (fmu_src/AdaptiveController/, models/controller.toml) in
+place of the Python controller: ``FmuController`` has the Controller's interface (``step``,
+``signals``, ``lockup``, ``tuning``), so the master loop steps the plant FMU with it as it does
+with hydrocyl.control.controller.Controller; ``controller_parameters`` maps a scenario's
+settings onto the FMU's parameters (docs/controller-fmu.md).
+
+The FMU applies the scenario's sensor noise itself (the generator of hydrocyl.control.noise in
+C), so the loop hands it the true measurements: ``APPLIES_SENSOR_NOISE``. One control step per
+fmi2DoStep: the inputs set at t_k, the outputs read after the step are U and the signals of
+that step.
+"""
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import fmpy
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2True,
+                       fmi2ValueReference)
+from fmpy.logging import addLoggerProxy
+
+from hydrocyl.control.controller import ADAPTIVE_MODES, LOCKUP_STEPS, Controller
+from hydrocyl.control.rough_model import RoughModel
+from hydrocyl.cosim.plant import LOGGED_CATEGORIES, STATUS_LABELS, PlantError, _unconverted, unpacked
+from hydrocyl.cosim.scenario import Scenario
+from hydrocyl.errors import UserError
+from hydrocyl.paths import CONTROLLER_IDENTIFIER, default_fmu
+
+DEFAULT_CONTROLLER_FMU = default_fmu(2, CONTROLLER_IDENTIFIER)
+# The codes of the FMU's parameters mode, dummy_scaling, jerk_source (fmu_src/AdaptiveController/model.h)
+MODE_CODES = {mode: code for code, mode in enumerate(ADAPTIVE_MODES)}
+DUMMY_SCALING_CODES = {"weights": 0, "constant": 1}
+JERK_SOURCE_CODES = {"difference": 0, "analytic": 1}
+# The FMU's inputs in the order ``step`` sets them, and the outputs it reads: the Controller's
+# signals, then the lock-up counts.
+INPUTS = ("y", "v", "a", "p_A", "p_B", "jerk", "y_nom", "v_nom", "a_nom", "jerk_nom")
+OUTPUTS = Controller.SIGNALS + ("lockup_episodes", "lockup_longest")
+# The noise seed is a Real parameter: integers up to 2**53 are exact in it.
+LARGEST_SEED = 2 ** 53 - 1
+
+
+def controller_parameters(scenario: Scenario, noisy: bool) -> dict[str, float]:
+    """The controller FMU's parameters for the scenario's controller settings, rough model and,
+    when ``noisy``, its sensor noise (Scenario.sensor_noise). UserError for a mode the FMU does
+    not have (the baselines) and for a seed a Real cannot hold."""
+    settings = scenario.controller
+    if settings.mode not in MODE_CODES:
+        raise UserError(f"mode {settings.mode!r}: the controller FMU has the adaptive modes "
+                        f"{', '.join(ADAPTIVE_MODES)} only")
+    parameters = {"mode": MODE_CODES[settings.mode]}
+    parameters |= {f"pole_{i}": pole for i, pole in enumerate(settings.poles, start=1)}
+    parameters |= {"delta": settings.delta, "memory": settings.memory, "A": settings.A,
+                   "gamma": settings.gamma, "dummy": settings.dummy,
+                   "dummy_scaling": DUMMY_SCALING_CODES[settings.dummy_scaling],
+                   "jerk_source": JERK_SOURCE_CODES[settings.jerk_source],
+                   "lockup_threshold": settings.lockup_bar, "lockup_periods": LOCKUP_STEPS}
+    parameters |= RoughModel(scenario.rough_model_parameters()).parameters
+    if noisy:
+        noise = scenario.sensor_noise
+        if noise.seed > LARGEST_SEED:
+            raise UserError(f"noise seed {noise.seed}: the controller FMU's noise_seed is a Real, "
+                            f"exact up to {LARGEST_SEED}")
+        parameters |= {"noise_seed": noise.seed, "position_std": noise.position_std,
+                       "position_resolution": noise.position_resolution,
+                       "velocity_std": noise.velocity_std,
+                       "acceleration_std": noise.acceleration_std,
+                       "pressure_std": noise.pressure_std}
+    return {name: float(value) for name, value in parameters.items()}
+
+
+class FmuController:
+    """One instance of the controller FMU, initialized with ``parameters``
+    (controller_parameters), stepped like hydrocyl.control.controller.Controller."""
+
+    SIGNALS = Controller.SIGNALS
+    SIGNAL_UNITS = Controller.SIGNAL_UNITS
+    APPLIES_SENSOR_NOISE = True
+    tuning: dict[str, float] = {}
+
+    def __init__(self, parameters: dict[str, float], fmu_path: str | Path = DEFAULT_CONTROLLER_FMU):
+        fmu_path = Path(fmu_path)
+        if not fmu_path.is_file():
+            raise UserError(f"no controller FMU at {fmu_path} (build it with 'hydrocyl build-fmu "
+                            "--model fmu_src/AdaptiveController --table models/controller.toml')")
+        fmu = unpacked(fmu_path)
+        description = fmu.description
+        by_name = {v.name: v.valueReference for v in description.modelVariables}
+        missing = [name for name in INPUTS + OUTPUTS + tuple(parameters) if name not in by_name]
+        if missing:
+            raise UserError(f"{fmu_path}: no variable(s) {', '.join(missing)}")
+        self.messages: list[str] = []
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        addLoggerProxy(ctypes.byref(self._callbacks))
+        self._fmu = FMU2Slave(guid=description.guid, unzipDirectory=fmu.directory,
+                              modelIdentifier=description.coSimulation.modelIdentifier,
+                              instanceName="controller")
+        self._instantiated = False
+        try:
+            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            self._instantiated = True
+            self._fmu.setDebugLogging(True, list(LOGGED_CATEGORIES))
+            self._fmu.setupExperiment(startTime=0.0)
+            self._fmu.enterInitializationMode()
+            self._fmu.setReal([by_name[n] for n in parameters], list(parameters.values()))
+            self._fmu.exitInitializationMode()
+        except FMICallException as error:
+            self.close()
+            raise PlantError(f"the controller FMU refused its initialization: {error}: "
+                             + "; ".join(self.messages[-3:])) from None
+        self._delta = parameters.get("delta", 1e-3)
+        self._steps = 0
+        self._inputs = (fmi2Real * len(INPUTS))()
+        self._outputs = (fmi2Real * len(OUTPUTS))()
+        component = ctypes.c_void_p(self._fmu.component)
+        self._component = component
+        dll = self._fmu.dll
+        self._set_arguments = (component, (fmi2ValueReference * len(INPUTS))(*[by_name[n] for n in INPUTS]),
+                               ctypes.c_size_t(len(INPUTS)), self._inputs)
+        self._get_arguments = (component, (fmi2ValueReference * len(OUTPUTS))(*[by_name[n] for n in OUTPUTS]),
+                               ctypes.c_size_t(len(OUTPUTS)), self._outputs)
+        self._set_real, self._get_real = _unconverted(dll, "fmi2SetReal"), _unconverted(dll, "fmi2GetReal")
+        self._do_step = self._fmu._functions["fmi2DoStep"]
+        self.signals: tuple[float, ...] = (float("nan"),) * len(self.SIGNALS)
+
+    def _log(self, component, instance_name, status, category, message):
+        label = STATUS_LABELS[status] if 0 <= status < len(STATUS_LABELS) else str(status)
+        self.messages.append(f"[{label}] {message.decode('utf-8', 'replace')}")
+
+    def step(self, y: float, v: float, a: float, p_A: float, p_B: float, y_nom: float,
+             v_nom: float, a_nom: float, jerk_nom: float, jerk_measured: float | None = None,
+             F_d: float = 0.0) -> float:
+        """U from the true measurements at t_k (the FMU adds the sensor noise) and the nominal
+        trajectory at t_k, as Controller.step; F_d is not used."""
+        values = self._inputs
+        values[0], values[1], values[2], values[3], values[4] = y, v, a, p_A, p_B
+        values[5] = 0.0 if jerk_measured is None else jerk_measured
+        values[6], values[7], values[8], values[9] = y_nom, v_nom, a_nom, jerk_nom
+        if self._set_real(*self._set_arguments) > 1:
+            raise PlantError("the controller FMU refused fmi2SetReal: " + "; ".join(self.messages[-3:]))
+        status = self._do_step(self._component, self._steps * self._delta, self._delta, fmi2True)
+        if status > 1 or self._get_real(*self._get_arguments) > 1:
+            raise PlantError(f"the controller FMU returned {STATUS_LABELS[status]} from fmi2DoStep: "
+                             + "; ".join(self.messages[-3:]))
+        self._steps += 1
+        outputs = self._outputs[:]
+        self.signals = tuple(outputs[:len(self.SIGNALS)])
+        self._lockup = outputs[len(self.SIGNALS):]
+        return outputs[len(self.SIGNALS) - 1]
+
+    @property
+    def lockup(self) -> dict[str, int]:
+        """The FMU's lock-up counts (LockupDetector.counts) after the last step."""
+        episodes, longest = getattr(self, "_lockup", (0.0, 0.0))
+        return {"episodes": int(episodes), "longest_periods": int(longest)}
+
+    def close(self) -> None:
+        if self._instantiated:
+            try:
+                self._fmu.fmi2Terminate(self._fmu.component)
+            except FMICallException:
+                pass
+            self._fmu.freeInstance()
+            self._instantiated = False

@@ -1,0 +1,90 @@
+"""The controller FMU (fmu_src/AdaptiveController/, models/controller.toml) on the generic FMI
+layer: built by the plant's pipeline with linux64 and win64 binaries and sources/, valid for
+fmpy, and in the master loop in place of the Python controller the same run, on Figs. 1-3 in
+each adaptive mode and noise case (none, accelerometer, all sensors; shortened to 0.3 s here; `hydrocyl
+validate-controller` runs them at full length): bit for bit in the modes none and fixed, within
+VARYING_TOLERANCE in the varying mode, and bit for bit there too once Python's Gamma function is
+libm's, the one function the C does not share with Python."""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import math
+import zipfile
+
+import fmpy
+import pytest
+from fmpy.validation import validate_fmu
+
+import hydrocyl.control.fractional as fractional
+from hydrocyl.cosim.controller_fmu import FmuController, controller_parameters
+from hydrocyl.cosim.master import simulate
+from hydrocyl.cosim.scenario import load_scenario
+from hydrocyl.errors import UserError
+from hydrocyl.studies.controller_fmu_validation import cases, compare, validate_case
+from support import controller_fmu_path
+
+DURATION = 0.3
+
+
+def test_the_fmu_has_both_binaries_and_its_sources_and_fmpy_finds_no_problem():
+    fmu = controller_fmu_path()
+    names = zipfile.ZipFile(fmu).namelist()
+    assert {"binaries/linux64/AdaptiveController.so", "binaries/win64/AdaptiveController.dll",
+            "sources/model.c", "sources/fmi2Functions.c"} <= set(names)
+    assert validate_fmu(str(fmu)) == []
+    description = fmpy.read_model_description(str(fmu))
+    assert description.coSimulation is not None and description.modelExchange is None
+
+
+@pytest.mark.parametrize("scenario, mode, noise", cases())
+def test_the_fmu_runs_the_python_controllers_loop(scenario, mode, noise):
+    result = validate_case(scenario, mode, noise, DURATION, controller_fmu_path())
+    assert result.steps == round(DURATION / 1e-3)
+    assert result.problems == []
+    if mode != "varying":
+        assert not any(result.differences.values())
+
+
+class _LibmGamma:
+    """``math`` with libm's tgamma as its gamma, for hydrocyl.control.fractional."""
+
+    def __init__(self):
+        libm = ctypes.CDLL(ctypes.util.find_library("m"))
+        self.gamma = libm.tgamma
+        self.gamma.restype, self.gamma.argtypes = ctypes.c_double, [ctypes.c_double]
+
+    def __getattr__(self, name):
+        return getattr(math, name)
+
+
+@pytest.mark.parametrize("scenario, noise", [("fig2", "none"), ("fig3", "all_sensors")])
+def test_with_libms_gamma_in_python_the_varying_mode_is_bit_for_bit(scenario, noise, monkeypatch):
+    loaded = load_scenario(scenario, {"duration": DURATION}).with_noise_case(noise)
+    noisy = noise != "none"
+    in_c = simulate(loaded, mode="varying", noisy=noisy, controller_fmu=controller_fmu_path())
+    python = simulate(loaded, mode="varying", noisy=noisy)
+    assert any(compare(python, in_c).differences.values())  # math.gamma is not tgamma
+    monkeypatch.setattr(fractional, "math", _LibmGamma())
+    python = simulate(loaded, mode="varying", noisy=noisy)
+    result = compare(python, in_c)
+    assert not any(result.differences.values()) and result.problems == []
+
+
+def test_baseline_modes_and_unrepresentable_seeds_are_refused():
+    with pytest.raises(UserError, match="adaptive modes"):
+        controller_parameters(load_scenario("fig1").with_mode("pid"), noisy=False)
+    seeded = load_scenario("fig2", {"noise.seed": 2 ** 53})
+    with pytest.raises(UserError, match="noise seed"):
+        controller_parameters(seeded, noisy=True)
+
+
+def test_a_memory_that_is_no_multiple_of_delta_gives_nan_and_a_warning():
+    parameters = controller_parameters(load_scenario("fig1"), noisy=False) | {"memory": 0.0205}
+    controller = FmuController(parameters, controller_fmu_path())
+    try:
+        U = controller.step(0.1, 0.0, 0.0, 2.255e6, 1e5, 0.1, 0.0, 0.0, 0.0)
+    finally:
+        controller.close()
+    assert math.isnan(U)
+    assert any("whole multiple of delta" in message for message in controller.messages)
