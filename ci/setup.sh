@@ -33,5 +33,6 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ "$lock" -nt "$stamp
 fi
 echo "== building the plant FMU"
 .venv/bin/hydrocyl build-fmu
-echo "== building the controller FMU"
+echo "== building the controller FMU and the scenario signals' FMU"
 .venv/bin/hydrocyl build-fmu --model fmu_src/AdaptiveController --table models/controller.toml
+.venv/bin/hydrocyl build-fmu --model fmu_src/ScenarioSignals --table models/scenario_signals.toml

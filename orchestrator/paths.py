@@ -34,6 +34,9 @@ PLANT_SOURCES = FMU_SOURCES / PLANT_IDENTIFIER
 # the adaptive controller's FMU (docs/controller-fmu.md)
 CONTROLLER_IDENTIFIER = "AdaptiveController"
 CONTROLLER_SOURCES = FMU_SOURCES / CONTROLLER_IDENTIFIER
+# a scenario's nominal trajectory and disturbance as an FMU, for the closed loop as an SSP
+SCENARIO_SIGNALS_IDENTIFIER = "ScenarioSignals"
+SCENARIO_SIGNALS_SOURCES = FMU_SOURCES / SCENARIO_SIGNALS_IDENTIFIER
 FMI_VERSIONS = (2, 3)
 
 

@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "hydrocyl.cli.validate_controller",
     "hydrocyl.cli.export_fmu",
     "hydrocyl.cli.cross_check",
+    "hydrocyl.cli.export_ssp",
     "hydrocyl.cli.run",
     "hydrocyl.cli.plot",
     "hydrocyl.cli.reproduce",

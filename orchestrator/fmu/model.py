@@ -12,7 +12,8 @@ from pathlib import Path
 from hydrocyl.errors import UserError
 from hydrocyl.models.parameters import PLANT
 from hydrocyl.models.table import ModelTable
-from hydrocyl.paths import CONTROLLER_IDENTIFIER, CONTROLLER_SOURCES, GENERIC_SOURCES, PLANT_SOURCES
+from hydrocyl.paths import (CONTROLLER_IDENTIFIER, CONTROLLER_SOURCES, GENERIC_SOURCES,
+                            PLANT_SOURCES, SCENARIO_SIGNALS_IDENTIFIER, SCENARIO_SIGNALS_SOURCES)
 
 GENERATED_HEADER = "model_variables.h"
 # The generic layer's files in an FMU of either FMI version (each adds its own API layer).
@@ -82,3 +83,7 @@ PLANT_MODEL = FmuModel(PLANT_SOURCES, PLANT)
 # the adaptive controller (docs/controller-fmu.md), its table beside the plant's
 CONTROLLER_MODEL = FmuModel(CONTROLLER_SOURCES, ModelTable(PLANT.path.with_name("controller.toml"),
                                                            CONTROLLER_IDENTIFIER))
+# a scenario's nominal trajectory and disturbance (the closed loop as an SSP, hydrocyl.cosim.ssp)
+SCENARIO_SIGNALS_MODEL = FmuModel(SCENARIO_SIGNALS_SOURCES,
+                                  ModelTable(PLANT.path.with_name("scenario_signals.toml"),
+                                             SCENARIO_SIGNALS_IDENTIFIER))

@@ -7,7 +7,7 @@ from hydrocyl import cli
 
 
 # The commands of the README, in the order of the work.
-COMMANDS = ["build-fmu", "validate", "validate-controller", "export-fmu", "cross-check", "run", "plot", "reproduce",
+COMMANDS = ["build-fmu", "validate", "validate-controller", "export-fmu", "cross-check", "export-ssp", "run", "plot", "reproduce",
             "sweep", "friction-study", "realism-study", "stiff-study", "input-hold-study", "bench"]
 
 

@@ -14,16 +14,17 @@ from hydrocyl.models.parameters import plant_variables
 from hydrocyl.fmu import build as builder
 from hydrocyl.fmu.header import SOLVER_PARAMETERS, header_is_current
 from hydrocyl.fmu.model import (CONTROLLER_MODEL, GENERIC_HEADER_FILES, PLANT_MODEL, PROBE_SOURCE,
-                                FmuModel)
+                                SCENARIO_SIGNALS_MODEL, FmuModel)
 from hydrocyl.fmu.structure import derive_model_structure
 from hydrocyl.paths import (CONTROLLER_IDENTIFIER, FMU_SOURCES, GENERIC_SOURCES, PLANT_IDENTIFIER,
-                            PLANT_SOURCES)
+                            PLANT_SOURCES, SCENARIO_SIGNALS_IDENTIFIER)
 from support import Plant, fmu_path
 
 GENERIC_FILES = sorted(path.name for path in GENERIC_SOURCES.iterdir())
 
 
-@pytest.mark.parametrize("model", [PLANT_MODEL, CONTROLLER_MODEL], ids=lambda m: m.identifier)
+@pytest.mark.parametrize("model", [PLANT_MODEL, CONTROLLER_MODEL, SCENARIO_SIGNALS_MODEL],
+                         ids=lambda m: m.identifier)
 def test_committed_header_is_current(model):
     assert header_is_current(model), (
         f"{model.committed_header} is not what {model.table.path.name} gives: run "
@@ -33,10 +34,10 @@ def test_committed_header_is_current(model):
 
 def test_fmu_src_holds_the_generic_layer_and_one_folder_per_model():
     assert sorted(p.name for p in FMU_SOURCES.iterdir() if p.is_dir() and p.name != "build") == \
-        sorted(["generic", PLANT_IDENTIFIER, CONTROLLER_IDENTIFIER])
+        sorted(["generic", PLANT_IDENTIFIER, CONTROLLER_IDENTIFIER, SCENARIO_SIGNALS_IDENTIFIER])
     # every file is the generic layer's or the model's, and each FMU version takes all of them
     # but the other version's API and the build's dependency probe
-    for model in (PLANT_MODEL, CONTROLLER_MODEL):
+    for model in (PLANT_MODEL, CONTROLLER_MODEL, SCENARIO_SIGNALS_MODEL):
         assert set(model.source_files(2) + model.source_files(3)
                    + model.header_files()) | {PROBE_SOURCE} == \
             set(GENERIC_FILES) | {"model.c", "model.h"}

@@ -1,0 +1,105 @@
+"""An exported SSP (hydrocyl.cosim.ssp) run by third-party masters, fmpy and libcosim, against
+``hydrocyl run`` (docs/controller-fmu.md#third-party-masters).
+
+Both masters are Jacobi-type: every FMU steps from the outputs of t_k and the connections are
+applied after all have stepped, so the controller's U of the samples at t_k reaches the plant at
+t_(k+1), as ``hydrocyl run --control-delay 1`` does. Where they differ from it:
+
+- fmpy's ``simulate_ssp`` (fmpy 0.3) starts every connector at 0 instead of the FMUs' outputs
+  at the start (its first step drives the plant with U = 0 and F_d = 0 and hands the controller
+  zeros), does not apply the SSD's parameter bindings itself (``run_fmpy`` passes them as its
+  parameter_set) and counts time by adding the step, which reaches a 3 s stop time after 3001
+  steps; its row k holds the connectors after step k, at t_(k+1).
+- libcosim (``CosimExecution.from_ssp_file``) transfers the initial outputs before the first step
+  and counts integer nanoseconds, so the plant's steps end at times that differ from k delta in
+  the last bit.
+- Both sample the plant's acceleration output before the disturbance of t_k is set: eq. 6 feeds
+  F_d through to a, and the loop of ``hydrocyl run`` sets F_d(t_k) before it reads a(t_k). With
+  a constant disturbance (Fig. 1) this changes nothing.
+
+Each run returns the tracking error's series at t_1 ... t_N (e = y - y_nom, m).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hydrocyl.cosim.master import simulate
+from hydrocyl.cosim.scenario import Scenario
+
+MASTERS = ("fmpy", "libcosim")
+
+
+@dataclass(frozen=True)
+class MasterRun:
+    """A master's run: e = y - y_nom (m) at t_1 ... t_N."""
+
+    master: str
+    error: np.ndarray
+
+    def rms(self, steps: int | None = None) -> float:
+        """The RMS tracking error over the first ``steps`` points (all by default), m."""
+        error = self.error[:steps]
+        return math.sqrt(float(np.mean(error * error)))
+
+
+def bound_parameters(ssp: str | Path):
+    """The SSD's parameter bindings as the one fmpy ParameterSet simulate_ssp takes (names
+    ``component.parameter``)."""
+    from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
+    parameters = ParameterSet(name="bindings")
+    for component in read_ssd(str(ssp)).system.elements:
+        for binding in component.parameterBindings:
+            for values in binding.parameterValues:
+                for bound in values.parameters:
+                    parameter = Parameter(name=f"{component.name}.{bound.name}")
+                    parameter.type, parameter.value = bound.type, float(bound.value)
+                    parameters.parameters.append(parameter)
+    return parameters
+
+
+def run_fmpy(ssp: str | Path, duration: float, step: float) -> MasterRun:
+    from fmpy.ssp.simulation import simulate_ssp
+    rows = simulate_ssp(str(ssp), stop_time=duration, step_size=step,
+                        parameter_set=bound_parameters(ssp))
+    return MasterRun("fmpy", rows["plant.y"] - rows["scenario.y_nom"])
+
+
+def run_libcosim(ssp: str | Path, duration: float, step: float) -> MasterRun:
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.WARNING)
+    execution = CosimExecution.from_ssp_file(str(ssp), step_size=round(step * 1e9))
+    index = {info.name.decode(): info.index for info in execution.slave_infos()}
+    reference = {name: {v.name.decode(): v.reference for v in execution.slave_variables(i)}
+                 for name, i in index.items()}
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    steps = round(duration / step)
+    error = np.empty(steps)
+    y, y_nom = [reference["plant"]["y"]], [reference["scenario"]["y_nom"]]
+    for k in range(steps):
+        if not execution.step(1):
+            raise RuntimeError(f"libcosim failed the step at t = {k * step:g} s")
+        error[k] = (observer.last_real_values(index["plant"], y)[0]
+                    - observer.last_real_values(index["scenario"], y_nom)[0])
+    return MasterRun("libcosim", error)
+
+
+RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim}
+
+
+def python_run(scenario: Scenario, noisy: bool, control_delay: int) -> MasterRun:
+    """``hydrocyl run``'s loop (Python controller) with ``control_delay``, one period longer than
+    the scenario, so that its points t_1 ... t_N line up with the masters'."""
+    settings = dataclasses.replace(scenario.controller, control_delay=control_delay)
+    longer = dataclasses.replace(scenario, duration=scenario.duration + settings.delta,
+                                 controller=settings)
+    result = simulate(longer, noisy=noisy)
+    error = result.data["y"] - result.data["y_nom"]
+    return MasterRun(f"hydrocyl run --control-delay {control_delay}", error[1:])

@@ -1,0 +1,115 @@
+"""The closed loop as an SSP 1.0 file (hydrocyl export-ssp, hydrocyl.cosim.ssp): valid against
+the SSP schema, holding the three FMUs, their connections, the scenario's parameters and the
+experiment; run by libcosim as `hydrocyl run --control-delay 1` runs (Fig. 1, whose disturbance
+is constant: docs/controller-fmu.md#third-party-masters), and by fmpy with its own start."""
+from __future__ import annotations
+
+import zipfile
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.ssp.ssd import read_ssd
+
+from hydrocyl import cli
+from hydrocyl.cosim.controller_fmu import controller_parameters
+from hydrocyl.cosim.plant import run_cosimulation
+from hydrocyl.cosim.scenario import load_scenario
+from hydrocyl.cosim.ssp import export_ssp, scenario_signals_parameters, system_parameters
+from hydrocyl.fmu.build import build_fmu
+from hydrocyl.fmu.model import SCENARIO_SIGNALS_MODEL
+from hydrocyl.paths import SCENARIO_SIGNALS_IDENTIFIER, built_fmu
+from hydrocyl.studies.ssp_runs import python_run, run_fmpy, run_libcosim
+from support import controller_fmu_path, fmu_path
+
+DURATION = 0.5
+# libcosim counts integer nanoseconds: the plant's steps end at times that differ from k delta
+# in the last bit, which leaves the position different by rounding (at most 1.3e-15 m measured
+# on Fig. 1 at full length in the modes none and fixed)
+ROUNDING = 1e-12
+
+
+@pytest.fixture(scope="module")
+def fmus():
+    signals = built_fmu(2, SCENARIO_SIGNALS_IDENTIFIER)
+    build_fmu(signals, model=SCENARIO_SIGNALS_MODEL)
+    return {"plant_fmu": fmu_path(), "controller_fmu": controller_fmu_path(), "scenario_fmu": signals}
+
+
+def exported(tmp_path, fmus, name, mode, noise="none"):
+    scenario = load_scenario(name, {"duration": DURATION}).with_mode(mode).with_noise_case(noise)
+    return scenario, export_ssp(scenario, noise != "none", tmp_path / f"{name}.ssp", **fmus)
+
+
+def test_the_ssd_is_ssp_1_0_with_the_loop_the_parameters_and_the_experiment(tmp_path, fmus):
+    scenario, ssp = exported(tmp_path, fmus, "fig2", "varying", "accelerometer")
+    ssd = read_ssd(str(ssp), validate=True)  # against the SSP 1.0 schema
+    components = {c.name: c for c in ssd.system.elements}
+    assert set(components) == {"plant", "controller", "scenario"}
+    assert "y" in {c.name for c in components["plant"].connectors if c.kind == "output"}
+    assert "y_nom" in {c.name for c in components["scenario"].connectors if c.kind == "output"}
+    bound = {name: {p.name: float(p.value) for b in c.parameterBindings
+                    for values in b.parameterValues for p in values.parameters}
+             for name, c in components.items()}
+    assert bound == system_parameters(scenario, True)
+    assert bound["controller"] == controller_parameters(scenario, True)
+    assert bound["controller"]["acceleration_std"] == 0.02 and bound["controller"]["noise_seed"] == 2
+    connections = {(c.startElement, c.startConnector, c.endElement, c.endConnector)
+                   for c in ssd.system.connections}
+    assert ("controller", "U", "plant", "U") in connections
+    assert ("scenario", "F_d", "plant", "F_d") in connections
+    with zipfile.ZipFile(ssp) as archive:
+        assert {"resources/HydraulicCylinderLuGre.fmu", "resources/AdaptiveController.fmu",
+                "resources/ScenarioSignals.fmu"} <= set(archive.namelist())
+        text = archive.read("SystemStructure.ssd").decode()
+    assert f'stopTime="{DURATION}"' in text and 'baseStepSize="0.001"' in text
+
+
+@pytest.mark.parametrize("mode, noise", [("none", "none"), ("fixed", "none"),
+                                         ("fixed", "accelerometer")])
+def test_libcosim_runs_it_as_hydrocyl_run_with_a_delay_of_one_period(tmp_path, fmus, mode, noise):
+    scenario, ssp = exported(tmp_path, fmus, "fig1", mode, noise)
+    master = run_libcosim(ssp, DURATION, scenario.controller.delta)
+    delayed = python_run(scenario, noise != "none", control_delay=1)
+    assert len(master.error) == len(delayed.error) == round(DURATION / 1e-3)
+    assert np.max(np.abs(master.error - delayed.error)) <= ROUNDING
+    undelayed = python_run(scenario, noise != "none", control_delay=0)
+    assert abs(master.rms() - undelayed.rms()) > 1e3 * ROUNDING  # the delay is visible
+
+
+def test_fmpy_runs_it_from_connectors_at_zero(tmp_path, fmus):
+    """fmpy's simulate_ssp starts every connector at 0: its first step is the plant's open-loop
+    step with U = 0 and F_d = 0 (then it is a Jacobi loop); its clock adds up the steps."""
+    scenario, ssp = exported(tmp_path, fmus, "fig1", "fixed")
+    master = run_fmpy(ssp, DURATION, scenario.controller.delta)
+    time, steps = 0.0, 0
+    while time < DURATION:  # fmpy's clock: the step added up (3 s take 3001 steps of 1 ms)
+        time, steps = time + scenario.controller.delta, steps + 1
+    assert len(master.error) == steps
+    first = run_cosimulation(fmus["plant_fmu"], scenario.plant_overrides(), 1e-3, [0.0], [0.0],
+                             hold="zero")["y"][0]
+    y_nom = scenario.trajectory.evaluate(1e-3)[0]
+    assert master.error[0] == first - y_nom
+    assert np.isfinite(master.error).all() and master.rms() < 1e-3
+
+
+def test_export_ssp_refuses_bad_input_before_writing(tmp_path, capsys):
+    assert cli.main(["export-ssp", "fig1", "--out", str(tmp_path / "loop.zip")]) == 2
+    assert "ends in .ssp" in capsys.readouterr().err
+    assert cli.main(["export-ssp", "fig1", "--set", "controller.control_delay=1",
+                     "--out", str(tmp_path / "loop.ssp")]) == 2
+    assert "the master decides the delay" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("name", ["fig2", "fig3"])  # asymptotic and periodic, periodic F_d
+def test_the_scenario_fmu_gives_the_masters_nominal_trajectory_and_disturbance(fmus, name):
+    """bit for bit where numpy's exp, sin and cos are libm's, as on the machines CI runs on"""
+    scenario = load_scenario(name, {"duration": DURATION})
+    rows = fmpy.simulate_fmu(str(fmus["scenario_fmu"]), stop_time=DURATION, output_interval=1e-3,
+                             start_values=scenario_signals_parameters(scenario))
+    times = np.arange(len(rows)) * 1e-3
+    for column, expected in zip(("y_nom", "v_nom", "a_nom", "jerk_nom"),
+                                scenario.trajectory.evaluate_array(times)):
+        assert np.array_equal(rows[column], expected), column
+    assert np.array_equal(rows["F_d"], scenario.disturbance.force(times))
