@@ -11,6 +11,7 @@ BENCH_MODULES = (
     "hydrocyl.cli.bench_loop",
     "hydrocyl.cli.bench_sweep",
     "hydrocyl.cli.bench_plant",
+    "hydrocyl.cli.bench_compiled",
 )
 
 

@@ -113,3 +113,4 @@ def test_the_scenario_fmu_gives_the_masters_nominal_trajectory_and_disturbance(f
                                 scenario.trajectory.evaluate_array(times)):
         assert np.array_equal(rows[column], expected), column
     assert np.array_equal(rows["F_d"], scenario.disturbance.force(times))
+

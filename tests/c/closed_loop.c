@@ -1,0 +1,147 @@
+/* The closed loop stepped entirely in C (hydrocyl bench compiled, docs/controller-fmu.md#speed):
+ * the plant, controller and scenario-signals FMUs' binaries dlopened and stepped every control
+ * period in the order of hydrocyl run's master loop (delay 0):
+ *
+ *   t_k = k delta: the plant's F_d := the scenario's F_d(t_k) (U held); read the plant's outputs;
+ *   the controller's inputs := the plant's measurements and the scenario's nominal trajectory;
+ *   controller doStep; the plant's U := the controller's U; plant doStep; scenario doStep.
+ *
+ * usage: closed_loop PLAN OUT.csv
+ *
+ * PLAN (written by hydrocyl bench compiled) is whitespace-separated text: "steps delta", then
+ * per component (scenario, plant, controller) "binary guid nparameters" and that many
+ * "value_reference value" pairs, then the value references of the connections: the scenario's
+ * y_nom v_nom a_nom jerk_nom F_d, the plant's U F_d y v a jerk p_A p_B, the controller's y v a
+ * p_A p_B jerk y_nom v_nom a_nom jerk_nom U. OUT.csv gets "y,y_nom" at every t_k; stdout the
+ * stepping loop's wall-clock seconds. Exits 1 on any FMI error. */
+#define _POSIX_C_SOURCE 200809L
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+#include "fmi2FunctionTypes.h"
+
+typedef struct {
+    void *library;
+    fmi2Component c;
+    fmi2SetRealTYPE *set_real;
+    fmi2GetRealTYPE *get_real;
+    fmi2DoStepTYPE *do_step;
+} Fmu;
+
+static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
+    (void)env, (void)category;
+    if (status > fmi2OK) fprintf(stderr, "%s: %s\n", instance, message);
+}
+
+static const fmi2CallbackFunctions callbacks = { logger, calloc, free, NULL, NULL };
+
+static void fail(const char *what) {
+    fprintf(stderr, "closed_loop: %s\n", what);
+    exit(1);
+}
+
+static void *symbol(void *library, const char *name) {
+    void *found = dlsym(library, name);
+    if (!found) fail(name);
+    return found;
+}
+
+static void check(fmi2Status status, const char *what) {
+    if (status > fmi2Warning) fail(what);
+}
+
+/* reads one component of the plan, instantiates and initializes it */
+static void open_fmu(FILE *plan, Fmu *fmu, const char *name) {
+    char binary[4096], guid[128];
+    int n, i;
+    if (fscanf(plan, "%4095s %127s %d", binary, guid, &n) != 3) fail("a component of the plan");
+    fmu->library = dlopen(binary, RTLD_NOW | RTLD_LOCAL);
+    if (!fmu->library) fail(dlerror());
+    fmu->set_real = (fmi2SetRealTYPE *)symbol(fmu->library, "fmi2SetReal");
+    fmu->get_real = (fmi2GetRealTYPE *)symbol(fmu->library, "fmi2GetReal");
+    fmu->do_step = (fmi2DoStepTYPE *)symbol(fmu->library, "fmi2DoStep");
+    fmu->c = ((fmi2InstantiateTYPE *)symbol(fmu->library, "fmi2Instantiate"))(
+        name, fmi2CoSimulation, guid, "", &callbacks, fmi2False, fmi2False);
+    if (!fmu->c) fail("fmi2Instantiate");
+    check(((fmi2SetupExperimentTYPE *)symbol(fmu->library, "fmi2SetupExperiment"))(
+        fmu->c, fmi2False, 0.0, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
+    check(((fmi2EnterInitializationModeTYPE *)symbol(fmu->library, "fmi2EnterInitializationMode"))(
+        fmu->c), "fmi2EnterInitializationMode");
+    for (i = 0; i < n; i++) {
+        unsigned int vr;
+        double value;
+        if (fscanf(plan, "%u %lf", &vr, &value) != 2) fail("a parameter of the plan");
+        check(fmu->set_real(fmu->c, &vr, 1, &value), "fmi2SetReal (parameter)");
+    }
+    check(((fmi2ExitInitializationModeTYPE *)symbol(fmu->library, "fmi2ExitInitializationMode"))(
+        fmu->c), "fmi2ExitInitializationMode");
+}
+
+static void read_references(FILE *plan, fmi2ValueReference *vr, int n) {
+    int i;
+    for (i = 0; i < n; i++)
+        if (fscanf(plan, "%u", &vr[i]) != 1) fail("a value reference of the plan");
+}
+
+int main(int argc, char **argv) {
+    FILE *plan, *out;
+    Fmu scenario, plant, controller;
+    fmi2ValueReference signals_vr[5], plant_inputs_vr[2], plant_outputs_vr[6], controller_vr[11];
+    double signals[5], plant_inputs[2] = { 0.0, 0.0 }, plant_outputs[6], measured[10], U;
+    double delta, *y, *y_nom, seconds;
+    long steps, k;
+    struct timespec start, end;
+    if (argc != 3) fail("usage: closed_loop PLAN OUT.csv");
+    plan = fopen(argv[1], "r");
+    if (!plan) fail(argv[1]);
+    if (fscanf(plan, "%ld %lf", &steps, &delta) != 2 || steps < 1) fail("steps and delta");
+    open_fmu(plan, &scenario, "scenario");
+    open_fmu(plan, &plant, "plant");
+    open_fmu(plan, &controller, "controller");
+    read_references(plan, signals_vr, 5);
+    read_references(plan, plant_inputs_vr, 2);
+    read_references(plan, plant_outputs_vr, 6);
+    read_references(plan, controller_vr, 11);
+    fclose(plan);
+    y = malloc(steps * sizeof *y);
+    y_nom = malloc(steps * sizeof *y_nom);
+    if (!y || !y_nom) fail("out of memory");
+
+    clock_gettime(CLOCK_MONOTONIC, &start);
+    for (k = 0; k < steps; k++) {
+        const double t = k * delta;
+        int i;
+        check(scenario.get_real(scenario.c, signals_vr, 5, signals), "fmi2GetReal (scenario)");
+        plant_inputs[1] = signals[4];                       /* F_d(t_k), U held */
+        check(plant.set_real(plant.c, plant_inputs_vr, 2, plant_inputs), "fmi2SetReal (plant)");
+        check(plant.get_real(plant.c, plant_outputs_vr, 6, plant_outputs), "fmi2GetReal (plant)");
+        /* the plant's outputs are y v a jerk p_A p_B; the controller takes y v a p_A p_B jerk */
+        measured[0] = plant_outputs[0], measured[1] = plant_outputs[1];
+        measured[2] = plant_outputs[2], measured[3] = plant_outputs[4];
+        measured[4] = plant_outputs[5], measured[5] = plant_outputs[3];
+        for (i = 0; i < 4; i++) measured[6 + i] = signals[i];
+        check(controller.set_real(controller.c, controller_vr, 10, measured), "fmi2SetReal (controller)");
+        check(controller.do_step(controller.c, t, delta, fmi2True), "fmi2DoStep (controller)");
+        check(controller.get_real(controller.c, &controller_vr[10], 1, &U), "fmi2GetReal (controller)");
+        plant_inputs[0] = U;
+        check(plant.set_real(plant.c, plant_inputs_vr, 2, plant_inputs), "fmi2SetReal (plant)");
+        check(plant.do_step(plant.c, t, delta, fmi2True), "fmi2DoStep (plant)");
+        check(scenario.do_step(scenario.c, t, delta, fmi2True), "fmi2DoStep (scenario)");
+        y[k] = plant_outputs[0];
+        y_nom[k] = signals[0];
+    }
+    clock_gettime(CLOCK_MONOTONIC, &end);
+    seconds = (double)(end.tv_sec - start.tv_sec) + 1e-9 * (double)(end.tv_nsec - start.tv_nsec);
+
+    out = fopen(argv[2], "w");
+    if (!out) fail(argv[2]);
+    fprintf(out, "y,y_nom\n");
+    for (k = 0; k < steps; k++) fprintf(out, "%.17g,%.17g\n", y[k], y_nom[k]);
+    fclose(out);
+    printf("%.9f\n", seconds);
+    free(y), free(y_nom);
+    return 0;
+}
