@@ -23,8 +23,9 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
 
 from hydrocyl.fmu.build import build_fmu
 from hydrocyl.models.parameters import output_names
-from hydrocyl.fmu.model import CONTROLLER_MODEL
-from hydrocyl.paths import CONTROLLER_IDENTIFIER, DEFAULT_FMU, PLANT_IDENTIFIER, built_fmu
+from hydrocyl.fmu.model import CONTROLLER_MODEL, SCENARIO_SIGNALS_MODEL
+from hydrocyl.paths import (CONTROLLER_IDENTIFIER, DEFAULT_FMU, PLANT_IDENTIFIER,
+                            SCENARIO_SIGNALS_IDENTIFIER, built_fmu)
 
 OUTPUTS = output_names()
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
@@ -64,6 +65,14 @@ def controller_fmu_path() -> Path:
     (skipped when up to date), once per process."""
     path = built_fmu(2, CONTROLLER_IDENTIFIER)
     build_fmu(path, model=CONTROLLER_MODEL)
+    return path
+
+
+@cache
+def scenario_signals_fmu_path() -> Path:
+    """The scenario-signals FMU (the nominal trajectory and the disturbance), built likewise."""
+    path = built_fmu(2, SCENARIO_SIGNALS_IDENTIFIER)
+    build_fmu(path, model=SCENARIO_SIGNALS_MODEL)
     return path
 
 

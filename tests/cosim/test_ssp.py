@@ -16,11 +16,8 @@ from hydrocyl.cosim.controller_fmu import controller_parameters
 from hydrocyl.cosim.plant import run_cosimulation
 from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.cosim.ssp import export_ssp, scenario_signals_parameters, system_parameters
-from hydrocyl.fmu.build import build_fmu
-from hydrocyl.fmu.model import SCENARIO_SIGNALS_MODEL
-from hydrocyl.paths import SCENARIO_SIGNALS_IDENTIFIER, built_fmu
 from hydrocyl.studies.ssp_runs import python_run, run_fmpy, run_libcosim
-from support import controller_fmu_path, fmu_path
+from support import controller_fmu_path, fmu_path, scenario_signals_fmu_path
 
 DURATION = 0.5
 # libcosim counts integer nanoseconds: the plant's steps end at times that differ from k delta
@@ -31,9 +28,8 @@ ROUNDING = 1e-12
 
 @pytest.fixture(scope="module")
 def fmus():
-    signals = built_fmu(2, SCENARIO_SIGNALS_IDENTIFIER)
-    build_fmu(signals, model=SCENARIO_SIGNALS_MODEL)
-    return {"plant_fmu": fmu_path(), "controller_fmu": controller_fmu_path(), "scenario_fmu": signals}
+    return {"plant_fmu": fmu_path(), "controller_fmu": controller_fmu_path(),
+            "scenario_fmu": scenario_signals_fmu_path()}
 
 
 def exported(tmp_path, fmus, name, mode, noise="none"):
