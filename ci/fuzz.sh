@@ -49,3 +49,14 @@ HYDROCYL_FUZZ3_SUMMARY=build/fmu3-fuzz-summary.json \
     tests/fmu/test_fmu3_intermediate_update.py \
     -k "test_random_fmi3_call_sequences or test_sequence_ or intermediate" -q -s \
     -p no:cacheprovider -p no:randomly
+echo "== the controller FMU's ASan+UBSan build in the closed loop: hydrocyl validate-controller" \
+    "(Figs. 1-3, every adaptive mode and noise case, 1 s each)"
+# (not a fuzz of call sequences: the controller's arithmetic, rings and noise under the
+# sanitizers, against the Python controller)
+.venv/bin/hydrocyl build-fmu --model fmu_src/AdaptiveController --table models/controller.toml \
+    --sanitize --fmi-version 2
+LD_PRELOAD="${preload# }" \
+ASAN_OPTIONS=detect_leaks=0:halt_on_error=1:abort_on_error=1 \
+UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+    .venv/bin/hydrocyl validate-controller --duration 1.0 \
+    --controller-fmu build/sanitize/AdaptiveController.fmu
