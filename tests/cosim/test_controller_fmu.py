@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import dataclasses
 import math
 import zipfile
 
@@ -17,6 +18,9 @@ import pytest
 from fmpy.validation import validate_fmu
 
 import hydrocyl.control.fractional as fractional
+from hydrocyl.control.controller import ControllerSettings
+from hydrocyl.fmu.model import CONTROLLER_MODEL
+from hydrocyl.models.ranges import MAX_MEMORY_STEPS
 from hydrocyl.cosim.controller_fmu import FmuController, controller_parameters
 from hydrocyl.cosim.master import simulate
 from hydrocyl.cosim.scenario import load_scenario
@@ -88,3 +92,36 @@ def test_a_memory_that_is_no_multiple_of_delta_gives_nan_and_a_warning():
         controller.close()
     assert math.isnan(U)
     assert any("whole multiple of delta" in message for message in controller.messages)
+
+
+def test_the_tables_defaults_are_the_python_controllers():
+    """models/controller.toml states the defaults of ControllerSettings, LOCKUP_STEPS, the rough
+    model (the plant's) and no noise; model.h's ring length is ranges.MAX_MEMORY_STEPS"""
+    defaults = CONTROLLER_MODEL.table.default_parameters()
+    scenario = dataclasses.replace(load_scenario("fig1"), controller=ControllerSettings(),
+                                   rough_model={})
+    expected = controller_parameters(scenario, noisy=False)
+    assert {name: defaults[name] for name in expected} == expected
+    noise = {name: value for name, value in defaults.items() if name not in expected}
+    assert noise and not any(noise.values())
+    header = (CONTROLLER_MODEL.sources / "model.h").read_text()
+    assert f"#define MAX_MEMORY_STEPS {MAX_MEMORY_STEPS}\n" in header
+
+
+def test_an_fmu_state_taken_mid_run_continues_the_same():
+    parameters = controller_parameters(load_scenario("fig2").with_noise_case("all_sensors"), True)
+    controller = FmuController(parameters, controller_fmu_path())
+    fmu = controller._fmu
+    try:
+        def steps(count):
+            return [controller.step(0.1 + 1e-5 * k, 1e-3 * math.sin(k), 0.1 * math.cos(k), 2.3e6,
+                                    4e6, 0.1, 0.0, 0.0, 10.0) for k in range(count)]
+        steps(30)
+        state = fmu.getFMUstate()
+        first = steps(40)
+        fmu.setFMUstate(state)
+        controller._steps = 30  # (the wrapper's count of the communication points)
+        assert steps(40) == first
+        fmu.freeFMUstate(state)
+    finally:
+        controller.close()
