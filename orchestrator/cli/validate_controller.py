@@ -5,6 +5,7 @@ from pathlib import Path
 
 from hydrocyl.control.controller import ADAPTIVE_MODES
 from hydrocyl.cosim.controller_fmu import DEFAULT_CONTROLLER_FMU
+from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.errors import UserError
 from hydrocyl.studies.controller_fmu_validation import SCENARIOS, VARYING_TOLERANCE, cases, validate_case
 
@@ -16,6 +17,8 @@ def _command(args) -> int:
         raise UserError(f"--controller-fmu {args.controller_fmu}: no such file (build it with "
                         "'hydrocyl build-fmu --model fmu_src/AdaptiveController --table "
                         "models/controller.toml')")
+    for scenario in args.scenario:  # a bad name is refused before any run
+        load_scenario(scenario)
     failed = 0
     print("scenario  mode     noise         steps  largest relative difference (column)   verdict")
     for scenario, mode, noise in cases(args.scenario, args.mode):

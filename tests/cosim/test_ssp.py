@@ -96,6 +96,9 @@ def test_export_ssp_refuses_bad_input_before_writing(tmp_path, capsys):
                      "--out", str(tmp_path / "loop.ssp")]) == 2
     assert "the master decides the delay" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+    assert cli.main(["validate-controller", "--scenario", "fig1", "nosuch"]) == 2
+    captured = capsys.readouterr()
+    assert "no scenario file 'nosuch'" in captured.err and captured.out == ""
 
 
 @pytest.mark.parametrize("name", ["fig2", "fig3"])  # asymptotic and periodic, periodic F_d
