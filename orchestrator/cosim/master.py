@@ -261,7 +261,7 @@ class ClosedLoop:
                 bar.close()
             plant_messages = list(plant.messages)
             plant.close()
-            if hasattr(controller, "close"):
+            if isinstance(controller, FmuController):
                 controller.close()
 
         if block is not None:
