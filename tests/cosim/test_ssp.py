@@ -4,6 +4,7 @@ experiment; run by libcosim as `hydrocyl run --control-delay 1` runs (Fig. 1, wh
 is constant: docs/controller-fmu.md#third-party-masters), and by fmpy with its own start."""
 from __future__ import annotations
 
+import math
 import zipfile
 
 import fmpy
@@ -102,14 +103,14 @@ def test_export_ssp_refuses_bad_input_before_writing(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name", ["fig2", "fig3"])  # asymptotic and periodic, periodic F_d
-def test_the_scenario_fmu_gives_the_masters_nominal_trajectory_and_disturbance(fmus, name):
-    """bit for bit where numpy's exp, sin and cos are libm's, as on the machines CI runs on"""
+def test_the_scenario_fmu_gives_the_nominal_trajectory_and_disturbance_bit_for_bit(fmus, name):
+    """as the Python trajectory and disturbance compute them with libm, one time at a time (the
+    master loop's numpy arrays are the same where numpy's exp, sin and cos are libm's)"""
     scenario = load_scenario(name, {"duration": DURATION})
     rows = fmpy.simulate_fmu(str(fmus["scenario_fmu"]), stop_time=DURATION, output_interval=1e-3,
                              start_values=scenario_signals_parameters(scenario))
-    times = np.arange(len(rows)) * 1e-3
-    for column, expected in zip(("y_nom", "v_nom", "a_nom", "jerk_nom"),
-                                scenario.trajectory.evaluate_array(times)):
-        assert np.array_equal(rows[column], expected), column
-    assert np.array_equal(rows["F_d"], scenario.disturbance.force(times))
-
+    d = scenario.disturbance
+    for k, row in enumerate(rows):
+        t = k * 1e-3
+        assert tuple(row)[1:5] == scenario.trajectory.evaluate(t), t
+        assert row["F_d"] == d.constant + d.amplitude * math.sin(2 * math.pi * d.frequency * t + d.phase)
