@@ -87,7 +87,8 @@ class FmuController:
         fmu = unpacked(fmu_path)
         description = fmu.description
         by_name = {v.name: v.valueReference for v in description.modelVariables}
-        missing = [name for name in INPUTS + OUTPUTS + tuple(parameters) if name not in by_name]
+        missing = [name for name in INPUTS + OUTPUTS + ("delta",) + tuple(parameters)
+                   if name not in by_name]
         if missing:
             raise UserError(f"{fmu_path}: no variable(s) {', '.join(missing)}")
         self.messages: list[str] = []
@@ -112,8 +113,11 @@ class FmuController:
             self.close()
             raise PlantError(f"the controller FMU refused its initialization: {error}: "
                              + "; ".join(self.messages[-3:])) from None
-        self._delta = parameters.get("delta", 1e-3)
+        delta = (fmi2Real * 1)()
+        self._fmu.fmi2GetReal(self._fmu.component, (fmi2ValueReference * 1)(by_name["delta"]), 1, delta)
+        self._delta = delta[0]  # the communication step: the control period the FMU holds
         self._steps = 0
+        self._lockup = [0.0, 0.0]
         self._inputs = (fmi2Real * len(INPUTS))()
         self._outputs = (fmi2Real * len(OUTPUTS))()
         component = ctypes.c_void_p(self._fmu.component)
@@ -155,7 +159,7 @@ class FmuController:
     @property
     def lockup(self) -> dict[str, int]:
         """The FMU's lock-up counts (LockupDetector.counts) after the last step."""
-        episodes, longest = getattr(self, "_lockup", (0.0, 0.0))
+        episodes, longest = self._lockup
         return {"episodes": int(episodes), "longest_periods": int(longest)}
 
     def close(self) -> None:

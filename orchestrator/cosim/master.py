@@ -182,7 +182,8 @@ class ClosedLoop:
         delta, steps = settings.delta, self.steps
         use_analytic_jerk = settings.jerk_source == "analytic"
         # (a controller that applies the sensor noise itself gets the true measurements)
-        inputs = _BlockInputs(scenario, self.noisy and not getattr(controller, "APPLIES_SENSOR_NOISE", False))
+        inputs = _BlockInputs(scenario, self.noisy and not getattr(controller, "APPLIES_SENSOR_NOISE",
+                                                                  False))
         resolution = inputs.position_resolution
         # the U computed but not yet at the valve, oldest first (control_delay of them)
         delay = settings.control_delay

@@ -102,8 +102,9 @@ def system_structure(scenario: Scenario, noisy: bool) -> str:
         ElementTree.register_namespace(prefix, uri)
     parameters = system_parameters(scenario, noisy)
     mode = scenario.controller.mode
+    name = f"{scenario.name}_{mode}" + (f"_{scenario.noise_case}" if noisy else "")
     root = ElementTree.Element(f"{{{NAMESPACES['ssd']}}}SystemStructureDescription",
-                               {"version": "1.0", "name": f"{scenario.name}_{mode}" + ("_noisy" if noisy else ""),
+                               {"version": "1.0", "name": name,
                                 "generationTool": f"hydrocyl export-ssp {__version__}"})
     system = _element(root, "ssd:System", name="closed_loop",
                       description=f"{scenario.description} (mode {mode}"
