@@ -36,8 +36,9 @@ CONNECTORS = {"scenario": ("y_nom", "v_nom", "a_nom", "jerk_nom", "F_d"),
               "controller": CONTROLLER_INPUTS + ("U",)}
 
 
-def _plan(scenario, noisy: bool, folder: Path) -> Path:
-    """The driver's plan: the steps, each FMU's binary, GUID and parameters, the connections."""
+def write_plan(scenario, noisy: bool, folder: Path) -> Path:
+    """The driver's plan in ``folder`` (the FMUs are extracted there): the steps, each FMU's
+    binary, GUID and parameters, the connections."""
     parameters = system_parameters(scenario, noisy)
     steps = round(scenario.duration / scenario.controller.delta)
     lines = [f"{steps} {scenario.controller.delta!r}"]
@@ -72,7 +73,7 @@ def bench_compiled(name: str, mode: str, noise: str, repeats: int) -> dict:
         driver = folder / "closed_loop"
         subprocess.run([compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror",
                         f"-I{FMI_HEADERS}", str(DRIVER), "-o", str(driver), "-ldl"], check=True)
-        plan = _plan(scenario, noisy, folder)
+        plan = write_plan(scenario, noisy, folder)
         compiled, python, positions = [], [], None
         for _ in range(repeats):
             result = subprocess.run([str(driver), str(plan), str(folder / "y.csv")],

@@ -13,7 +13,8 @@
  * "value_reference value" pairs, then the value references of the connections: the scenario's
  * y_nom v_nom a_nom jerk_nom F_d, the plant's U F_d y v a jerk p_A p_B, the controller's y v a
  * p_A p_B jerk y_nom v_nom a_nom jerk_nom U. OUT.csv gets "y,y_nom" at every t_k; stdout the
- * stepping loop's wall-clock seconds. Exits 1 on any FMI error. */
+ * stepping loop's wall-clock seconds. Exits 1 on any FMI error. ci/memcheck.sh runs it under
+ * valgrind. */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
 #include <stdio.h>
@@ -25,6 +26,12 @@
 typedef struct {
     void *library;
     fmi2Component c;
+    fmi2InstantiateTYPE *instantiate;
+    fmi2SetupExperimentTYPE *setup_experiment;
+    fmi2EnterInitializationModeTYPE *enter_initialization;
+    fmi2ExitInitializationModeTYPE *exit_initialization;
+    fmi2TerminateTYPE *terminate;
+    fmi2FreeInstanceTYPE *free_instance;
     fmi2SetRealTYPE *set_real;
     fmi2GetRealTYPE *get_real;
     fmi2DoStepTYPE *do_step;
@@ -43,11 +50,13 @@ static void fail(const char *what) {
     exit(1);
 }
 
-static void *symbol(void *library, const char *name) {
-    void *found = dlsym(library, name);
-    if (!found) fail(name);
-    return found;
-}
+/* (through a void * lvalue: ISO C has no conversion of dlsym's object pointer to a function
+   pointer) */
+#define LOAD(fmu, field, name) \
+    do { \
+        *(void **)(&(fmu)->field) = dlsym((fmu)->library, name); \
+        if (!(fmu)->field) fail(name); \
+    } while (0)
 
 static void check(fmi2Status status, const char *what) {
     if (status > fmi2Warning) fail(what);
@@ -60,24 +69,33 @@ static void open_fmu(FILE *plan, Fmu *fmu, const char *name) {
     if (fscanf(plan, "%4095s %127s %d", binary, guid, &n) != 3) fail("a component of the plan");
     fmu->library = dlopen(binary, RTLD_NOW | RTLD_LOCAL);
     if (!fmu->library) fail(dlerror());
-    fmu->set_real = (fmi2SetRealTYPE *)symbol(fmu->library, "fmi2SetReal");
-    fmu->get_real = (fmi2GetRealTYPE *)symbol(fmu->library, "fmi2GetReal");
-    fmu->do_step = (fmi2DoStepTYPE *)symbol(fmu->library, "fmi2DoStep");
-    fmu->c = ((fmi2InstantiateTYPE *)symbol(fmu->library, "fmi2Instantiate"))(
-        name, fmi2CoSimulation, guid, "", &callbacks, fmi2False, fmi2False);
+    LOAD(fmu, instantiate, "fmi2Instantiate");
+    LOAD(fmu, setup_experiment, "fmi2SetupExperiment");
+    LOAD(fmu, enter_initialization, "fmi2EnterInitializationMode");
+    LOAD(fmu, exit_initialization, "fmi2ExitInitializationMode");
+    LOAD(fmu, terminate, "fmi2Terminate");
+    LOAD(fmu, free_instance, "fmi2FreeInstance");
+    LOAD(fmu, set_real, "fmi2SetReal");
+    LOAD(fmu, get_real, "fmi2GetReal");
+    LOAD(fmu, do_step, "fmi2DoStep");
+    fmu->c = fmu->instantiate(name, fmi2CoSimulation, guid, "", &callbacks, fmi2False, fmi2False);
     if (!fmu->c) fail("fmi2Instantiate");
-    check(((fmi2SetupExperimentTYPE *)symbol(fmu->library, "fmi2SetupExperiment"))(
-        fmu->c, fmi2False, 0.0, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
-    check(((fmi2EnterInitializationModeTYPE *)symbol(fmu->library, "fmi2EnterInitializationMode"))(
-        fmu->c), "fmi2EnterInitializationMode");
+    check(fmu->setup_experiment(fmu->c, fmi2False, 0.0, 0.0, fmi2False, 0.0),
+          "fmi2SetupExperiment");
+    check(fmu->enter_initialization(fmu->c), "fmi2EnterInitializationMode");
     for (i = 0; i < n; i++) {
         unsigned int vr;
         double value;
         if (fscanf(plan, "%u %lf", &vr, &value) != 2) fail("a parameter of the plan");
         check(fmu->set_real(fmu->c, &vr, 1, &value), "fmi2SetReal (parameter)");
     }
-    check(((fmi2ExitInitializationModeTYPE *)symbol(fmu->library, "fmi2ExitInitializationMode"))(
-        fmu->c), "fmi2ExitInitializationMode");
+    check(fmu->exit_initialization(fmu->c), "fmi2ExitInitializationMode");
+}
+
+static void close_fmu(Fmu *fmu) {
+    check(fmu->terminate(fmu->c), "fmi2Terminate");
+    fmu->free_instance(fmu->c);
+    dlclose(fmu->library);
 }
 
 static void read_references(FILE *plan, fmi2ValueReference *vr, int n) {
@@ -143,5 +161,6 @@ int main(int argc, char **argv) {
     fclose(out);
     printf("%.9f\n", seconds);
     free(y), free(y_nom);
+    close_fmu(&scenario), close_fmu(&plant), close_fmu(&controller);
     return 0;
 }
