@@ -1,8 +1,9 @@
 """``hydrocyl bench compiled``: the closed loop stepped entirely in C against the Python master,
 side by side in one run.
 
-The C driver tests/c/closed_loop.c dlopens the binaries of the plant, controller and
-scenario-signals FMUs and steps them in the master loop's order (delay 0); the Python master is
+The C driver tests/c/closed_loop.c runs the scenario's SSP (hydrocyl export-ssp: its FMUs and
+their bound parameters): it dlopens the binaries of the plant, controller and scenario-signals
+FMUs and steps them in the master loop's order (Gauss-Seidel, delay 0); the Python master is
 ``hydrocyl run``'s loop with the Python controller. Both are timed over the stepping alone
 (after set-up; the Python master's ``ClosedLoop.stepping_seconds``), the repetitions interleaved
 and the fastest of each kept. The driver's positions are compared with the Python run's: bit for
@@ -14,20 +15,22 @@ from __future__ import annotations
 import shutil
 import subprocess
 import tempfile
+import zipfile
 from pathlib import Path
 
 import fmpy
 import numpy as np
+from fmpy.ssp.ssd import read_ssd
 
 from hydrocyl.cli.bench import positive_int
 from hydrocyl.control.controller import ADAPTIVE_MODES
 from hydrocyl.cosim.controller_fmu import INPUTS as CONTROLLER_INPUTS
 from hydrocyl.cosim.master import ClosedLoop
 from hydrocyl.cosim.scenario import NOISE_CASES, load_scenario
-from hydrocyl.cosim.ssp import COMPONENTS, system_parameters
+from hydrocyl.cosim.ssp import COMPONENTS, export_ssp
 from hydrocyl.errors import UserError
 from hydrocyl.fmu.build import FMI_HEADERS
-from hydrocyl.paths import CHECKOUT, default_fmu
+from hydrocyl.paths import CHECKOUT
 
 DRIVER = CHECKOUT / "tests" / "c" / "closed_loop.c" if CHECKOUT else None
 # the value references the driver takes, in its order (see the driver's usage)
@@ -37,26 +40,36 @@ CONNECTORS = {"scenario": ("y_nom", "v_nom", "a_nom", "jerk_nom", "F_d"),
 
 
 def write_plan(scenario, noisy: bool, folder: Path) -> Path:
-    """The driver's plan in ``folder`` (the FMUs are extracted there): the steps, each FMU's
-    binary, GUID and parameters, the connections."""
-    parameters = system_parameters(scenario, noisy)
+    """The driver's plan in ``folder``, from the scenario's SSP (hydrocyl export-ssp, written
+    and unpacked there): the steps, each component's binary, GUID and bound parameters, the
+    connections. So the C loop runs what the SSP holds."""
+    ssp = export_ssp(scenario, noisy, folder / "loop.ssp")
+    bound = {name: {p.name: p.value for p in values.parameters} for name, values in _bindings(ssp)}
     steps = round(scenario.duration / scenario.controller.delta)
     lines = [f"{steps} {scenario.controller.delta!r}"]
     references = []
+    with zipfile.ZipFile(ssp) as archive:
+        archive.extractall(folder / "ssp")
     for component in ("scenario", "plant", "controller"):
-        fmu = default_fmu(2, COMPONENTS[component][0])
-        if not fmu.is_file():
-            raise UserError(f"no FMU at {fmu}: build it with 'hydrocyl build-fmu'")
+        fmu = folder / "ssp" / "resources" / f"{COMPONENTS[component][0]}.fmu"
         description = fmpy.read_model_description(str(fmu))
         unzipped = Path(fmpy.extract(str(fmu), unzipdir=str(folder / component)))
         vr = {v.name: v.valueReference for v in description.modelVariables}
         binary = unzipped / "binaries" / "linux64" / f"{description.coSimulation.modelIdentifier}.so"
-        lines.append(f"{binary} {description.guid} {len(parameters[component])}")
-        lines += [f"{vr[name]} {value!r}" for name, value in parameters[component].items()]
+        lines.append(f"{binary} {description.guid} {len(bound[component])}")
+        lines += [f"{vr[name]} {value}" for name, value in bound[component].items()]
         references.append(" ".join(str(vr[name]) for name in CONNECTORS[component]))
     plan = folder / "plan.txt"
     plan.write_text("\n".join(lines + references) + "\n")
     return plan
+
+
+def _bindings(ssp: Path):
+    """(component, its parameter set) of each inline parameter binding of the SSD."""
+    for component in read_ssd(str(ssp)).system.elements:
+        for binding in component.parameterBindings:
+            for values in binding.parameterValues:
+                yield component.name, values
 
 
 def bench_compiled(name: str, mode: str, noise: str, repeats: int) -> dict:
