@@ -15,13 +15,18 @@ import zipfile
 
 import fmpy
 import pytest
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
 import hydrocyl.control.fractional as fractional
 from hydrocyl.control.controller import ControllerSettings
 from hydrocyl.fmu.model import CONTROLLER_MODEL
 from hydrocyl.models.ranges import MAX_MEMORY_STEPS
-from hydrocyl.cosim.controller_fmu import FmuController, controller_parameters
+from hydrocyl.cosim.controller_fmu import INPUTS as CONTROLLER_INPUTS
+from hydrocyl.cosim.controller_fmu import OUTPUTS, FmuController, controller_parameters
+from hydrocyl.fmu import build as builder
+from hydrocyl.fmu.fmi3 import build_fmu3
 from hydrocyl.cosim.master import simulate
 from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.errors import UserError
@@ -125,3 +130,44 @@ def test_an_fmu_state_taken_mid_run_continues_the_same():
         fmu.freeFMUstate(state)
     finally:
         controller.close()
+
+
+def _steps_of(fmu_file, version: int, parameters: dict[str, float], inputs) -> list[list[float]]:
+    """Every output after each step of the FMI ``version`` FMU, the inputs set before each."""
+    md = fmpy.read_model_description(str(fmu_file))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = (FMU2Slave if version == 2 else FMU3Slave)(
+        guid=md.guid, unzipDirectory=fmpy.extract(str(fmu_file)),
+        modelIdentifier="AdaptiveController", instanceName="controller")
+    get, set_ = ((slave.getReal, slave.setReal) if version == 2
+                 else (slave.getFloat64, slave.setFloat64))
+    slave.instantiate()
+    if version == 2:
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+    else:
+        slave.enterInitializationMode(startTime=0.0)
+    set_([vr[name] for name in parameters], list(parameters.values()))
+    slave.exitInitializationMode()
+    outputs = [vr[name] for name in OUTPUTS]
+    rows = []
+    for k, values in enumerate(inputs):
+        set_([vr[name] for name in CONTROLLER_INPUTS], values)
+        slave.doStep(k * 1e-3, 1e-3)
+        rows.append(get(outputs))
+    slave.terminate()
+    slave.freeInstance()
+    return rows
+
+
+def test_the_fmi_3_fmu_steps_as_the_fmi_2_fmu_bit_for_bit(tmp_path):
+    fmi3 = tmp_path / "AdaptiveController.fmu"
+    with pytest.MonkeyPatch.context() as patch:  # linux64 only: the FMI 2.0 FMU has the others
+        patch.setattr(builder, "available_targets", lambda: ())
+        build_fmu3(fmi3, model=CONTROLLER_MODEL)
+    assert validate_fmu(str(fmi3)) == []
+    parameters = controller_parameters(load_scenario("fig2").with_noise_case("all_sensors"), True)
+    inputs = [[0.1 + 1e-6 * k, 1e-3 * math.sin(k), 0.1 * math.cos(0.3 * k), 2.3e6 + 1e3 * k,
+               4e6, 0.0, 0.1, 1e-4 * k, 0.0, 10.0] for k in range(60)]
+    assert _steps_of(fmi3, 3, parameters, inputs) == _steps_of(controller_fmu_path(), 2,
+                                                                parameters, inputs)
