@@ -19,7 +19,7 @@ def _command(args) -> int:
                         "models/controller.toml')")
     for scenario in args.scenario:  # a bad name is refused before any run
         load_scenario(scenario)
-    failed = 0
+    failed, largest = 0, {}
     print("scenario  mode     noise         steps  largest relative difference (column)   verdict")
     for scenario, mode, noise in cases(args.scenario, args.mode):
         result = validate_case(scenario, mode, noise, args.duration, args.controller_fmu)
@@ -27,8 +27,12 @@ def _command(args) -> int:
         shown = "bit for bit" if not worst else f"{worst:.2g} ({column})"
         problems = result.problems
         failed += bool(problems)
+        for name, difference in result.differences.items():
+            largest[name] = max(largest.get(name, 0.0), difference)
         print(f"{scenario:9} {mode:8} {noise:13} {result.steps:5}  "
               f"{shown:38} {'FAILED: ' + '; '.join(problems) if problems else 'ok'}", flush=True)
+    print("largest relative difference of each signal over these cases: "
+          + ", ".join(f"{name} {difference:.2g}" for name, difference in largest.items()))
     print(f"{failed} case(s) failed; none and fixed must be bit for bit, varying within "
           f"{VARYING_TOLERANCE:g} of each column's largest magnitude")
     return 1 if failed else 0

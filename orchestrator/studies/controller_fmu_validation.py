@@ -33,9 +33,9 @@ COLUMNS = ("y", "v", "a", "p_A", "p_B", "jerk_desired", "jerk_observed", "jerk_c
            "S_minus_I_norm", "U")
 # The largest difference the varying mode may show in a column, relative to the column's largest
 # magnitude in the Python run. Measured on Figs. 1-3 at full length in each noise case
-# (`hydrocyl validate-controller`): at most 2e-16 in the position (its last bit), 1.5e-13 in U
-# and 9.3e-12 in the signals that difference or divide small jerks (jerk_observed is the
-# acceleration's backward difference over delta; S_minus_I_norm). Ten times the largest.
+# (`hydrocyl validate-controller` prints each signal's largest): 1.1e-15 in the position, 1.5e-13
+# in U and up to 9.3e-12 in the signals that difference or divide small jerks (jerk_observed is
+# the acceleration's backward difference over delta; S_minus_I_norm). Ten times the largest.
 VARYING_TOLERANCE = 1e-10
 
 
