@@ -5,7 +5,7 @@ Both masters are Jacobi-type: every FMU steps from the outputs of t_k and the co
 applied after all have stepped, so the controller's U of the samples at t_k reaches the plant at
 t_(k+1), as ``hydrocyl run --control-delay 1`` does. Where they differ from it:
 
-- fmpy's ``simulate_ssp`` (fmpy 0.3) starts every connector at 0 instead of the FMUs' outputs
+- fmpy's ``simulate_ssp`` (FMPy 0.3.32) starts every connector at 0 instead of the FMUs' outputs
   at the start (its first step drives the plant with U = 0 and F_d = 0 and hands the controller
   zeros), does not apply the SSD's parameter bindings itself (``run_fmpy`` passes them as its
   parameter_set) and counts time by adding the step, which reaches a 3 s stop time after 3001
