@@ -171,3 +171,20 @@ def test_the_fmi_3_fmu_steps_as_the_fmi_2_fmu_bit_for_bit(tmp_path):
                4e6, 0.0, 0.1, 1e-4 * k, 0.0, 10.0] for k in range(60)]
     assert _steps_of(fmi3, 3, parameters, inputs) == _steps_of(controller_fmu_path(), 2,
                                                                 parameters, inputs)
+
+
+@pytest.mark.parametrize("settings", [
+    {"controller.jerk_source": "analytic"},
+    {"controller.dummy_scaling": "constant", "controller.lockup_by_dummy": True,
+     "controller.dummy": 20.0},
+    {"controller.memory": 0.005, "controller.A": 0.5, "controller.gamma": 0.3},
+], ids=["analytic_jerk", "constant_dummy", "short_memory"])
+def test_the_other_settings_run_the_python_controllers_loop(settings, monkeypatch):
+    """bit for bit with libm's Gamma in Python (the one function they do not share)"""
+    monkeypatch.setattr(fractional, "math", _LibmGamma())
+    loaded = load_scenario("fig2", {"duration": DURATION} | settings)
+    for mode in ("fixed", "varying"):
+        python = simulate(loaded, mode=mode, noisy=True)
+        in_c = simulate(loaded, mode=mode, noisy=True, controller_fmu=controller_fmu_path())
+        result = compare(python, in_c)
+        assert result.problems == [] and not any(result.differences.values()), (mode, result)
