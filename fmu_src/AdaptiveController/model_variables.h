@@ -3,7 +3,7 @@
 #define MODEL_VARIABLES_H
 
 /* hash of the table below: changes with the interface */
-#define MODEL_GUID "{292057d4-006a-03e5-4a96-96e5258e78e2}"
+#define MODEL_GUID "{7633efe5-585b-263b-1cbe-bad765212258}"
 
 /* X(name, value_reference) */
 #define MODEL_OUTPUTS(X) \
@@ -29,7 +29,7 @@
     X(a_nom, 17, 0.0) \
     X(jerk_nom, 18, 0.0) \
 
-/* X(name, value_reference, default, check): check is one of
+/* The Real parameters: X(name, value_reference, default, check), check one of
    CHECK_positive, CHECK_non_negative, CHECK_finite */
 #define MODEL_PARAMETERS(X) \
     X(mode, 19, 2.0, CHECK_non_negative) \
@@ -63,6 +63,11 @@
     X(velocity_std, 47, 0.0, CHECK_non_negative) \
     X(acceleration_std, 48, 0.0, CHECK_non_negative) \
     X(pressure_std, 49, 0.0, CHECK_non_negative) \
+
+/* The Integer, Boolean and Enumeration parameters, ints in ModelVariables (an
+   Enumeration holds its item's value, a Boolean 0 or 1): X(name, value_reference,
+   default, type), type one of TYPE_INTEGER, TYPE_BOOLEAN, TYPE_ENUMERATION */
+#define MODEL_DISCRETE_PARAMETERS(X) \
 
 /* Everything the equations read besides the state and the model's memory: the
    parameters and the inputs */

@@ -3,7 +3,7 @@
 #define MODEL_VARIABLES_H
 
 /* hash of the table below: changes with the interface */
-#define MODEL_GUID "{400389ba-a2a6-110a-20ae-af976b321ae4}"
+#define MODEL_GUID "{0b342f9e-8d7c-cab6-29e3-3bf94471561f}"
 
 /* X(name, value_reference) */
 #define MODEL_OUTPUTS(X) \
@@ -16,7 +16,7 @@
 /* X(name, value_reference, start) */
 #define MODEL_INPUTS(X) \
 
-/* X(name, value_reference, default, check): check is one of
+/* The Real parameters: X(name, value_reference, default, check), check one of
    CHECK_positive, CHECK_non_negative, CHECK_finite */
 #define MODEL_PARAMETERS(X) \
     X(trajectory, 6, 0.0, CHECK_non_negative) \
@@ -30,6 +30,11 @@
     X(F_d_frequency, 14, 0.0, CHECK_non_negative) \
     X(F_d_phase, 15, 0.0, CHECK_finite) \
     X(delta, 16, 0.001, CHECK_positive) \
+
+/* The Integer, Boolean and Enumeration parameters, ints in ModelVariables (an
+   Enumeration holds its item's value, a Boolean 0 or 1): X(name, value_reference,
+   default, type), type one of TYPE_INTEGER, TYPE_BOOLEAN, TYPE_ENUMERATION */
+#define MODEL_DISCRETE_PARAMETERS(X) \
 
 /* Everything the equations read besides the state and the model's memory: the
    parameters and the inputs */
