@@ -192,8 +192,6 @@ static int memory_steps(const ModelVariables *v) {
     return (int)steps;
 }
 
-static int is_code(double x, double largest) { return x == floor(x) && x >= 0.0 && x <= largest; }
-
 void model_update_discrete_state(const ModelVariables *v, double t, double step,
                                  const double x[STATES_LENGTH], double memory[MEMORY_LENGTH],
                                  ModelWarning warning, void *context) {
@@ -203,12 +201,10 @@ void model_update_discrete_state(const ModelVariables *v, double t, double step,
     const double P = a1 * a2 + a1 * a3 + a2 * a3, D = -(a1 + a2 + a3), I = -a1 * a2 * a3;
     double y, vel, acc, p_A, p_B, desired, observed, commanded, beta, distance, U, delivered;
     (void)x;
-    if (!count || !is_code(v->mode, 2.0) || !is_code(v->dummy_scaling, 1.0)
-        || !is_code(v->jerk_source, 1.0) || v->lockup_periods != floor(v->lockup_periods)) {
+    if (!count) {
         if (memory[MEMORY_WARNED] == 0.0)
             warning(context, "memory = %g s must be a whole multiple of delta = %g s of at most %d "
-                    "periods, and mode, dummy_scaling, jerk_source and lockup_periods whole codes: "
-                    "the outputs are NaN", v->memory, v->delta, MAX_MEMORY_STEPS);
+                    "periods: the outputs are NaN", v->memory, v->delta, MAX_MEMORY_STEPS);
         memory[MEMORY_WARNED] = 1.0;
         memory[MEMORY_U] = NAN;
         return;

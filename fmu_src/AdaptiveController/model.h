@@ -8,7 +8,8 @@
 
 #include "model_variables.h"
 
-/* The codes of the parameters mode, dummy_scaling and jerk_source (controller.toml). */
+/* The codes of the Integer parameters mode, dummy_scaling and jerk_source (controller.toml): the
+   indices of hydrocyl.control.controller's ADAPTIVE_MODES, DUMMY_SCALINGS and JERK_SOURCES. */
 enum { MODE_NONE = 0, MODE_FIXED = 1, MODE_VARYING = 2 };
 enum { SCALING_WEIGHTS = 0, SCALING_CONSTANT = 1 };
 enum { JERK_DIFFERENCE = 0, JERK_ANALYTIC = 1 };

@@ -3,7 +3,7 @@
 #define MODEL_VARIABLES_H
 
 /* hash of the table below: changes with the interface */
-#define MODEL_GUID "{7633efe5-585b-263b-1cbe-bad765212258}"
+#define MODEL_GUID "{36cf1191-8aac-8c44-7c4c-e1249588830d}"
 
 /* X(name, value_reference) */
 #define MODEL_OUTPUTS(X) \
@@ -32,7 +32,6 @@
 /* The Real parameters: X(name, value_reference, default, check), check one of
    CHECK_positive, CHECK_non_negative, CHECK_finite */
 #define MODEL_PARAMETERS(X) \
-    X(mode, 19, 2.0, CHECK_non_negative) \
     X(pole_1, 20, -40.0, CHECK_finite) \
     X(pole_2, 21, -50.0, CHECK_finite) \
     X(pole_3, 22, -60.0, CHECK_finite) \
@@ -41,10 +40,7 @@
     X(A, 25, 1.0, CHECK_positive) \
     X(gamma, 26, 0.00025, CHECK_positive) \
     X(dummy, 27, 50.0, CHECK_positive) \
-    X(dummy_scaling, 28, 0.0, CHECK_non_negative) \
-    X(jerk_source, 29, 0.0, CHECK_non_negative) \
     X(lockup_threshold, 30, 50.0, CHECK_positive) \
-    X(lockup_periods, 31, 10.0, CHECK_positive) \
     X(m, 32, 50.0, CHECK_positive) \
     X(A_A, 33, 0.00196, CHECK_positive) \
     X(phi, 34, 2.0, CHECK_positive) \
@@ -68,11 +64,29 @@
    Enumeration holds its item's value, a Boolean 0 or 1): X(name, value_reference,
    default, type), type one of TYPE_INTEGER, TYPE_BOOLEAN, TYPE_ENUMERATION */
 #define MODEL_DISCRETE_PARAMETERS(X) \
+    X(mode, 19, 2, TYPE_INTEGER) \
+    X(dummy_scaling, 28, 0, TYPE_INTEGER) \
+    X(jerk_source, 29, 0, TYPE_INTEGER) \
+    X(lockup_periods, 31, 10, TYPE_INTEGER) \
+
+/* The values each of them may take: ALLOWED_<name>(x), and in words; the values
+   the dependency probe (dependencies.c) visits */
+#define ALLOWED_mode(x) ((x) >= 0 && (x) <= 2)
+#define ALLOWED_mode_TEXT "an integer in [0, 2]"
+#define PROBE_VALUES_mode { 1, 2 }
+#define ALLOWED_dummy_scaling(x) ((x) >= 0 && (x) <= 1)
+#define ALLOWED_dummy_scaling_TEXT "an integer in [0, 1]"
+#define PROBE_VALUES_dummy_scaling { 0, 1 }
+#define ALLOWED_jerk_source(x) ((x) >= 0 && (x) <= 1)
+#define ALLOWED_jerk_source_TEXT "an integer in [0, 1]"
+#define PROBE_VALUES_jerk_source { 0, 1 }
+#define ALLOWED_lockup_periods(x) ((x) >= 1 && (x) <= 1000000)
+#define ALLOWED_lockup_periods_TEXT "an integer in [1, 1000000]"
+#define PROBE_VALUES_lockup_periods { 9, 10, 11 }
 
 /* Everything the equations read besides the state and the model's memory: the
    parameters and the inputs */
 typedef struct {
-    double mode;
     double pole_1;
     double pole_2;
     double pole_3;
@@ -81,10 +95,7 @@ typedef struct {
     double A;
     double gamma;
     double dummy;
-    double dummy_scaling;
-    double jerk_source;
     double lockup_threshold;
-    double lockup_periods;
     double m;
     double A_A;
     double phi;
@@ -103,6 +114,10 @@ typedef struct {
     double velocity_std;
     double acceleration_std;
     double pressure_std;
+    int mode;
+    int dummy_scaling;
+    int jerk_source;
+    int lockup_periods;
     double y;
     double v;
     double a;
@@ -132,9 +147,6 @@ typedef struct {
 /* Relations initialization demands, as C on `const ModelVariables *v`:
    X(left name, left, operator, right text, right, right is a parameter, phrase) */
 #define MODEL_RELATIONS(X) \
-    X("mode", v->mode, <=, "2", 2.0, 0, "must not exceed") \
-    X("dummy_scaling", v->dummy_scaling, <=, "1", 1.0, 0, "must not exceed") \
-    X("jerk_source", v->jerk_source, <=, "1", 1.0, 0, "must not exceed") \
     X("pole_1", v->pole_1, <, "0", 0.0, 0, "must be below") \
     X("pole_2", v->pole_2, <, "0", 0.0, 0, "must be below") \
     X("pole_3", v->pole_3, <, "0", 0.0, 0, "must be below") \

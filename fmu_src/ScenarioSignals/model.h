@@ -8,7 +8,8 @@
 
 #include "model_variables.h"
 
-/* The codes of the parameter trajectory. */
+/* The codes of the Integer parameter trajectory (scenario_signals.toml): the indices of
+   hydrocyl.control.trajectory's TRAJECTORY_KINDS. */
 enum { TRAJECTORY_ASYMPTOTIC = 0, TRAJECTORY_PERIODIC = 1 };
 
 /* The model's memory: the steps done k (the outputs are those of t_k, in initialization mode

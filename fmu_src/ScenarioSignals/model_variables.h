@@ -3,7 +3,7 @@
 #define MODEL_VARIABLES_H
 
 /* hash of the table below: changes with the interface */
-#define MODEL_GUID "{0b342f9e-8d7c-cab6-29e3-3bf94471561f}"
+#define MODEL_GUID "{0d5467e0-a9c4-5b6b-fdb5-500738235a9a}"
 
 /* X(name, value_reference) */
 #define MODEL_OUTPUTS(X) \
@@ -19,7 +19,6 @@
 /* The Real parameters: X(name, value_reference, default, check), check one of
    CHECK_positive, CHECK_non_negative, CHECK_finite */
 #define MODEL_PARAMETERS(X) \
-    X(trajectory, 6, 0.0, CHECK_non_negative) \
     X(y_start, 7, 0.1, CHECK_finite) \
     X(y_end, 8, 0.3, CHECK_finite) \
     X(time_constant, 9, 0.25, CHECK_positive) \
@@ -35,11 +34,17 @@
    Enumeration holds its item's value, a Boolean 0 or 1): X(name, value_reference,
    default, type), type one of TYPE_INTEGER, TYPE_BOOLEAN, TYPE_ENUMERATION */
 #define MODEL_DISCRETE_PARAMETERS(X) \
+    X(trajectory, 6, 0, TYPE_INTEGER) \
+
+/* The values each of them may take: ALLOWED_<name>(x), and in words; the values
+   the dependency probe (dependencies.c) visits */
+#define ALLOWED_trajectory(x) ((x) >= 0 && (x) <= 1)
+#define ALLOWED_trajectory_TEXT "an integer in [0, 1]"
+#define PROBE_VALUES_trajectory { 0, 1 }
 
 /* Everything the equations read besides the state and the model's memory: the
    parameters and the inputs */
 typedef struct {
-    double trajectory;
     double y_start;
     double y_end;
     double time_constant;
@@ -50,6 +55,7 @@ typedef struct {
     double F_d_frequency;
     double F_d_phase;
     double delta;
+    int trajectory;
 } ModelVariables;
 
 /* The continuous states in the order of the state vector (the outputs the
@@ -69,7 +75,6 @@ typedef struct {
 /* Relations initialization demands, as C on `const ModelVariables *v`:
    X(left name, left, operator, right text, right, right is a parameter, phrase) */
 #define MODEL_RELATIONS(X) \
-    X("trajectory", v->trajectory, <=, "1", 1.0, 0, "must not exceed") \
 
 /* 1 when the FMU offers model exchange besides co-simulation */
 #define MODEL_PROVIDES_MODEL_EXCHANGE 0

@@ -33,6 +33,9 @@ from hydrocyl.fmu.build import FMI_HEADERS
 from hydrocyl.paths import CHECKOUT
 
 DRIVER = CHECKOUT / "tests" / "c" / "closed_loop.c" if CHECKOUT else None
+# how the plan marks a parameter's type: set by fmi2SetReal or fmi2SetInteger (an Enumeration's
+# item value, as export-ssp binds it)
+PLAN_TYPES = {"Real": "R", "Integer": "I"}
 # the value references the driver takes, in its order (see the driver's usage)
 CONNECTORS = {"scenario": ("y_nom", "v_nom", "a_nom", "jerk_nom", "F_d"),
               "plant": ("U", "F_d", "y", "v", "a", "jerk", "p_A", "p_B"),
@@ -44,7 +47,8 @@ def write_plan(scenario, noisy: bool, folder: Path) -> Path:
     and unpacked there): the steps, each component's binary, GUID and bound parameters, the
     connections. So the C loop runs what the SSP holds."""
     ssp = export_ssp(scenario, noisy, folder / "loop.ssp")
-    bound = {name: {p.name: p.value for p in values.parameters} for name, values in _bindings(ssp)}
+    bound = {name: {p.name: (p.type, p.value) for p in values.parameters}
+             for name, values in _bindings(ssp)}
     steps = round(scenario.duration / scenario.controller.delta)
     lines = [f"{steps} {scenario.controller.delta!r}"]
     references = []
@@ -57,7 +61,8 @@ def write_plan(scenario, noisy: bool, folder: Path) -> Path:
         vr = {v.name: v.valueReference for v in description.modelVariables}
         binary = unzipped / "binaries" / "linux64" / f"{description.coSimulation.modelIdentifier}.so"
         lines.append(f"{binary} {description.guid} {len(bound[component])}")
-        lines += [f"{vr[name]} {value}" for name, value in bound[component].items()]
+        lines += [f"{PLAN_TYPES[kind]} {vr[name]} {value}"
+                  for name, (kind, value) in bound[component].items()]
         references.append(" ".join(str(vr[name]) for name in CONNECTORS[component]))
     plan = folder / "plan.txt"
     plan.write_text("\n".join(lines + references) + "\n")

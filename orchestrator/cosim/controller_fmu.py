@@ -21,18 +21,16 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2ValueReference)
 from fmpy.logging import addLoggerProxy
 
-from hydrocyl.control.controller import ADAPTIVE_MODES, LOCKUP_STEPS, Controller
+from hydrocyl.control.controller import (ADAPTIVE_MODES, DUMMY_SCALINGS, JERK_SOURCES,
+                                         LOCKUP_STEPS, Controller)
 from hydrocyl.control.rough_model import RoughModel
-from hydrocyl.cosim.plant import LOGGED_CATEGORIES, STATUS_LABELS, PlantError, _unconverted, unpacked
+from hydrocyl.cosim.plant import (LOGGED_CATEGORIES, STATUS_LABELS, PlantError, _unconverted,
+                                  set_parameters, unpacked)
 from hydrocyl.cosim.scenario import Scenario
 from hydrocyl.errors import UserError
 from hydrocyl.paths import CONTROLLER_IDENTIFIER, default_fmu
 
 DEFAULT_CONTROLLER_FMU = default_fmu(2, CONTROLLER_IDENTIFIER)
-# The codes of the FMU's parameters mode, dummy_scaling, jerk_source (fmu_src/AdaptiveController/model.h)
-MODE_CODES = {mode: code for code, mode in enumerate(ADAPTIVE_MODES)}
-DUMMY_SCALING_CODES = {"weights": 0, "constant": 1}
-JERK_SOURCE_CODES = {"difference": 0, "analytic": 1}
 # The FMU's inputs in the order ``step`` sets them, and the outputs it reads: the Controller's
 # signals, then the lock-up counts.
 INPUTS = ("y", "v", "a", "p_A", "p_B", "jerk", "y_nom", "v_nom", "a_nom", "jerk_nom")
@@ -41,33 +39,35 @@ OUTPUTS = Controller.SIGNALS + ("lockup_episodes", "lockup_longest")
 LARGEST_SEED = 2 ** 53 - 1
 
 
-def controller_parameters(scenario: Scenario, noisy: bool) -> dict[str, float]:
+def controller_parameters(scenario: Scenario, noisy: bool) -> dict[str, float | int]:
     """The controller FMU's parameters for the scenario's controller settings, rough model and,
-    when ``noisy``, its sensor noise (Scenario.sensor_noise). UserError for a mode the FMU does
-    not have (the baselines) and for a seed a Real cannot hold."""
+    when ``noisy``, its sensor noise (Scenario.sensor_noise): the Reals as floats, the Integers
+    mode, dummy_scaling and jerk_source as the indices of the settings' names in ADAPTIVE_MODES,
+    DUMMY_SCALINGS and JERK_SOURCES, and lockup_periods. UserError for a mode the FMU does not have (the baselines) and for a
+    seed a Real cannot hold."""
     settings = scenario.controller
-    if settings.mode not in MODE_CODES:
+    if settings.mode not in ADAPTIVE_MODES:
         raise UserError(f"mode {settings.mode!r}: the controller FMU has the adaptive modes "
                         f"{', '.join(ADAPTIVE_MODES)} only")
-    parameters = {"mode": MODE_CODES[settings.mode]}
-    parameters |= {f"pole_{i}": pole for i, pole in enumerate(settings.poles, start=1)}
-    parameters |= {"delta": settings.delta, "memory": settings.memory, "A": settings.A,
-                   "gamma": settings.gamma, "dummy": settings.dummy,
-                   "dummy_scaling": DUMMY_SCALING_CODES[settings.dummy_scaling],
-                   "jerk_source": JERK_SOURCE_CODES[settings.jerk_source],
-                   "lockup_threshold": settings.lockup_bar, "lockup_periods": LOCKUP_STEPS}
-    parameters |= RoughModel(scenario.rough_model_parameters()).parameters
+    reals = {f"pole_{i}": pole for i, pole in enumerate(settings.poles, start=1)}
+    reals |= {"delta": settings.delta, "memory": settings.memory, "A": settings.A,
+              "gamma": settings.gamma, "dummy": settings.dummy,
+              "lockup_threshold": settings.lockup_bar}
+    reals |= RoughModel(scenario.rough_model_parameters()).parameters
     if noisy:
         noise = scenario.sensor_noise
         if noise.seed > LARGEST_SEED:
             raise UserError(f"noise seed {noise.seed}: the controller FMU's noise_seed is a Real, "
                             f"exact up to {LARGEST_SEED}")
-        parameters |= {"noise_seed": noise.seed, "position_std": noise.position_std,
-                       "position_resolution": noise.position_resolution,
-                       "velocity_std": noise.velocity_std,
-                       "acceleration_std": noise.acceleration_std,
-                       "pressure_std": noise.pressure_std}
-    return {name: float(value) for name, value in parameters.items()}
+        reals |= {"noise_seed": noise.seed, "position_std": noise.position_std,
+                  "position_resolution": noise.position_resolution,
+                  "velocity_std": noise.velocity_std, "acceleration_std": noise.acceleration_std,
+                  "pressure_std": noise.pressure_std}
+    return {"mode": ADAPTIVE_MODES.index(settings.mode),
+            "dummy_scaling": DUMMY_SCALINGS.index(settings.dummy_scaling),
+            "jerk_source": JERK_SOURCES.index(settings.jerk_source),
+            "lockup_periods": LOCKUP_STEPS} \
+        | {name: float(value) for name, value in reals.items()}
 
 
 class FmuController:
@@ -79,14 +79,16 @@ class FmuController:
     APPLIES_SENSOR_NOISE = True
     tuning: dict[str, float] = {}
 
-    def __init__(self, parameters: dict[str, float], fmu_path: str | Path = DEFAULT_CONTROLLER_FMU):
+    def __init__(self, parameters: dict[str, float | int],
+                 fmu_path: str | Path = DEFAULT_CONTROLLER_FMU):
         fmu_path = Path(fmu_path)
         if not fmu_path.is_file():
             raise UserError(f"no controller FMU at {fmu_path} (build it with 'hydrocyl build-fmu "
                             "--model fmu_src/AdaptiveController --table models/controller.toml')")
         fmu = unpacked(fmu_path)
         description = fmu.description
-        by_name = {v.name: v.valueReference for v in description.modelVariables}
+        variables = {v.name: v for v in description.modelVariables}
+        by_name = {name: v.valueReference for name, v in variables.items()}
         missing = [name for name in INPUTS + OUTPUTS + ("delta",) + tuple(parameters)
                    if name not in by_name]
         if missing:
@@ -107,7 +109,7 @@ class FmuController:
             self._fmu.setDebugLogging(True, list(LOGGED_CATEGORIES))
             self._fmu.setupExperiment(startTime=0.0)
             self._fmu.enterInitializationMode()
-            self._fmu.setReal([by_name[n] for n in parameters], list(parameters.values()))
+            set_parameters(self._fmu, variables, parameters)
             self._fmu.exitInitializationMode()
         except FMICallException as error:
             self.close()

@@ -23,15 +23,19 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
 
+import fmpy
+
 from hydrocyl import __version__
-from hydrocyl.control.trajectory import AsymptoticTrajectory
+from hydrocyl.control.trajectory import TRAJECTORY_KINDS, AsymptoticTrajectory
 from hydrocyl.cosim.controller_fmu import DEFAULT_CONTROLLER_FMU, controller_parameters
+from hydrocyl.cosim.plant import parameter_values
 from hydrocyl.cosim.scenario import Scenario
 from hydrocyl.errors import UserError
 from hydrocyl.paths import (CONTROLLER_IDENTIFIER, DEFAULT_FMU, PLANT_IDENTIFIER,
                             SCENARIO_SIGNALS_IDENTIFIER, default_fmu)
 
 DEFAULT_SCENARIO_SIGNALS_FMU = default_fmu(2, SCENARIO_SIGNALS_IDENTIFIER)
+KINDS = tuple(TRAJECTORY_KINDS)
 NAMESPACES = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
               "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
               "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
@@ -58,23 +62,26 @@ CONNECTIONS = ([("plant", name, "controller", name)
                + [("scenario", "F_d", "plant", "F_d"), ("controller", "U", "plant", "U")])
 
 
-def scenario_signals_parameters(scenario: Scenario) -> dict[str, float]:
-    """The ScenarioSignals FMU's parameters for the scenario's trajectory and disturbance."""
+def scenario_signals_parameters(scenario: Scenario) -> dict[str, float | int]:
+    """The ScenarioSignals FMU's parameters for the scenario's trajectory and disturbance (the
+    Integer trajectory: the kind's index in TRAJECTORY_KINDS)."""
     trajectory, disturbance = scenario.trajectory, scenario.disturbance
     if isinstance(trajectory, AsymptoticTrajectory):
-        parameters = {"trajectory": 0, "y_start": trajectory.y_start, "y_end": trajectory.y_end,
-                      "time_constant": trajectory.time_constant}
+        kind, reals = KINDS.index("asymptotic"), {"y_start": trajectory.y_start, "y_end": trajectory.y_end,
+                                     "time_constant": trajectory.time_constant}
     else:
-        parameters = {"trajectory": 1, "y_start": trajectory.y_start,
-                      "amplitude": trajectory.amplitude, "frequency": trajectory.frequency}
-    parameters |= {"F_d_constant": disturbance.constant, "F_d_amplitude": disturbance.amplitude,
-                   "F_d_frequency": disturbance.frequency, "F_d_phase": disturbance.phase,
-                   "delta": scenario.controller.delta}
-    return {name: float(value) for name, value in parameters.items()}
+        kind, reals = KINDS.index("periodic"), {"y_start": trajectory.y_start,
+                                   "amplitude": trajectory.amplitude,
+                                   "frequency": trajectory.frequency}
+    reals |= {"F_d_constant": disturbance.constant, "F_d_amplitude": disturbance.amplitude,
+              "F_d_frequency": disturbance.frequency, "F_d_phase": disturbance.phase,
+              "delta": scenario.controller.delta}
+    return {"trajectory": kind} | {name: float(value) for name, value in reals.items()}
 
 
-def system_parameters(scenario: Scenario, noisy: bool) -> dict[str, dict[str, float]]:
-    """Each component's parameters (component name -> name -> value, SI)."""
+def system_parameters(scenario: Scenario, noisy: bool) -> dict[str, dict[str, object]]:
+    """Each component's parameters (component name -> name -> value, SI; an Enumeration's by
+    its item's name)."""
     settings = scenario.controller
     if settings.disturbance_hold != "zero":
         raise UserError(f"{scenario.name}: disturbance_hold = {settings.disturbance_hold!r}: the "
@@ -85,7 +92,7 @@ def system_parameters(scenario: Scenario, noisy: bool) -> dict[str, dict[str, fl
     if scenario.variables:
         raise UserError(f"{scenario.name}: the SSP holds this project's plant FMU, whose "
                         "variables need no mapping")
-    return {"plant": {name: float(value) for name, value in scenario.plant_overrides().items()},
+    return {"plant": dict(scenario.plant_overrides()),
             "controller": controller_parameters(scenario, noisy),
             "scenario": scenario_signals_parameters(scenario)}
 
@@ -96,8 +103,23 @@ def _element(parent, tag: str, **attributes):
                                   {k: str(v) for k, v in attributes.items()})
 
 
-def system_structure(scenario: Scenario, noisy: bool) -> str:
-    """The text of SystemStructure.ssd for the scenario's closed loop."""
+def bound_value(variable, value) -> tuple[str, str]:
+    """(the ssv element, its value attribute) binding ``value`` to the model variable: a Real as
+    ssv:Real, an Integer as ssv:Integer, an Enumeration as ssv:Integer with the item's value
+    (what fmpy sets through fmi2SetInteger; libcosim 0.0.6 ignores Enumeration variables, which
+    is why the controller's and the scenario's codes are Integers), a Boolean as ssv:Boolean."""
+    ((kind, [(_, number)]),) = parameter_values({variable.name: variable},
+                                                {variable.name: value}).items()
+    if kind == "Real":
+        return "ssv:Real", repr(number)
+    if kind == "Boolean":
+        return "ssv:Boolean", "true" if number else "false"
+    return "ssv:Integer", str(number)
+
+
+def system_structure(scenario: Scenario, noisy: bool, variables: dict[str, dict]) -> str:
+    """The text of SystemStructure.ssd for the scenario's closed loop; ``variables``: each
+    component's model variables by name (the types of its parameters)."""
     for prefix, uri in NAMESPACES.items():
         ElementTree.register_namespace(prefix, uri)
     parameters = system_parameters(scenario, noisy)
@@ -122,7 +144,8 @@ def system_structure(scenario: Scenario, noisy: bool) -> str:
         parameter_set = _element(values, "ssv:ParameterSet", version="1.0", name=component)
         listed = _element(parameter_set, "ssv:Parameters")
         for name, value in parameters[component].items():
-            _element(_element(listed, "ssv:Parameter", name=name), "ssv:Real", value=repr(value))
+            tag, text = bound_value(variables[component][name], value)
+            _element(_element(listed, "ssv:Parameter", name=name), tag, value=text)
     connections = _element(system, "ssd:Connections")
     for start, start_connector, end, end_connector in CONNECTIONS:
         _element(connections, "ssd:Connection", startElement=start, startConnector=start_connector,
@@ -143,12 +166,15 @@ def export_ssp(scenario: Scenario, noisy: bool, out: str | Path, *,
                scenario_fmu: str | Path = DEFAULT_SCENARIO_SIGNALS_FMU) -> Path:
     """Write the scenario's closed loop (its controller mode, with its sensor noise when
     ``noisy``) to the SSP file ``out``; returns its path."""
-    text = system_structure(scenario, noisy)
     fmus = {PLANT_IDENTIFIER: Path(plant_fmu), CONTROLLER_IDENTIFIER: Path(controller_fmu),
             SCENARIO_SIGNALS_IDENTIFIER: Path(scenario_fmu)}
     for identifier, path in fmus.items():
         if not path.is_file():
             raise UserError(f"no {identifier} FMU at {path}: build it with 'hydrocyl build-fmu'")
+    variables = {component: {v.name: v for v in
+                             fmpy.read_model_description(str(fmus[identifier])).modelVariables}
+                 for component, (identifier, _) in COMPONENTS.items()}
+    text = system_structure(scenario, noisy, variables)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as archive:

@@ -10,7 +10,8 @@
  *
  * PLAN (written by hydrocyl bench compiled) is whitespace-separated text: "steps delta", then
  * per component (scenario, plant, controller) "binary guid nparameters" and that many
- * "value_reference value" pairs, then the value references of the connections: the scenario's
+ * "type value_reference value" triples (type R: fmi2SetReal, I: fmi2SetInteger), then the value
+ * references of the connections: the scenario's
  * y_nom v_nom a_nom jerk_nom F_d, the plant's U F_d y v a jerk p_A p_B, the controller's y v a
  * p_A p_B jerk y_nom v_nom a_nom jerk_nom U. OUT.csv gets "y,y_nom" at every t_k; stdout the
  * stepping loop's wall-clock seconds. Exits 1 on any FMI error. ci/memcheck.sh runs it under
@@ -33,6 +34,7 @@ typedef struct {
     fmi2TerminateTYPE *terminate;
     fmi2FreeInstanceTYPE *free_instance;
     fmi2SetRealTYPE *set_real;
+    fmi2SetIntegerTYPE *set_integer;
     fmi2GetRealTYPE *get_real;
     fmi2DoStepTYPE *do_step;
 } Fmu;
@@ -76,6 +78,7 @@ static void open_fmu(FILE *plan, Fmu *fmu, const char *name) {
     LOAD(fmu, terminate, "fmi2Terminate");
     LOAD(fmu, free_instance, "fmi2FreeInstance");
     LOAD(fmu, set_real, "fmi2SetReal");
+    LOAD(fmu, set_integer, "fmi2SetInteger");
     LOAD(fmu, get_real, "fmi2GetReal");
     LOAD(fmu, do_step, "fmi2DoStep");
     fmu->c = fmu->instantiate(name, fmi2CoSimulation, guid, "", &callbacks, fmi2False, fmi2False);
@@ -85,9 +88,16 @@ static void open_fmu(FILE *plan, Fmu *fmu, const char *name) {
     check(fmu->enter_initialization(fmu->c), "fmi2EnterInitializationMode");
     for (i = 0; i < n; i++) {
         unsigned int vr;
+        char type;
         double value;
-        if (fscanf(plan, "%u %lf", &vr, &value) != 2) fail("a parameter of the plan");
-        check(fmu->set_real(fmu->c, &vr, 1, &value), "fmi2SetReal (parameter)");
+        fmi2Integer integer;
+        if (fscanf(plan, " %c %u", &type, &vr) != 2) fail("a parameter of the plan");
+        if (type == 'R' && fscanf(plan, "%lf", &value) == 1)
+            check(fmu->set_real(fmu->c, &vr, 1, &value), "fmi2SetReal (parameter)");
+        else if (type == 'I' && fscanf(plan, "%d", &integer) == 1)
+            check(fmu->set_integer(fmu->c, &vr, 1, &integer), "fmi2SetInteger (parameter)");
+        else
+            fail("a parameter of the plan");
     }
     check(fmu->exit_initialization(fmu->c), "fmi2ExitInitializationMode");
 }

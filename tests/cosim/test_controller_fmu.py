@@ -20,7 +20,8 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
 import hydrocyl.control.fractional as fractional
-from hydrocyl.control.controller import ControllerSettings
+from hydrocyl.control.controller import (ADAPTIVE_MODES, DUMMY_SCALINGS, JERK_SOURCES,
+                                         ControllerSettings)
 from hydrocyl.fmu.model import CONTROLLER_MODEL
 from hydrocyl.models.ranges import MAX_MEMORY_STEPS
 from hydrocyl.cosim.controller_fmu import INPUTS as CONTROLLER_INPUTS
@@ -28,6 +29,7 @@ from hydrocyl.cosim.controller_fmu import OUTPUTS, FmuController, controller_par
 from hydrocyl.fmu import build as builder
 from hydrocyl.fmu.fmi3 import build_fmu3
 from hydrocyl.cosim.master import simulate
+from hydrocyl.cosim.plant import set_parameters
 from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.errors import UserError
 from hydrocyl.studies.controller_fmu_validation import cases, compare, validate_case
@@ -101,12 +103,19 @@ def test_a_memory_that_is_no_multiple_of_delta_gives_nan_and_a_warning():
 
 def test_the_tables_defaults_are_the_python_controllers():
     """models/controller.toml states the defaults of ControllerSettings, LOCKUP_STEPS, the rough
-    model (the plant's) and no noise; model.h's ring length is ranges.MAX_MEMORY_STEPS"""
+    model (the plant's) and no noise, its codes the indices of the settings' names; model.h's
+    ring length is ranges.MAX_MEMORY_STEPS"""
     defaults = CONTROLLER_MODEL.table.default_parameters()
     scenario = dataclasses.replace(load_scenario("fig1"), controller=ControllerSettings(),
                                    rough_model={})
     expected = controller_parameters(scenario, noisy=False)
     assert {name: defaults[name] for name in expected} == expected
+    # the codes: Integers over the indices of the settings' names
+    variables = {v.name: v for v in CONTROLLER_MODEL.table.variables}
+    for name, names in (("mode", ADAPTIVE_MODES), ("dummy_scaling", DUMMY_SCALINGS),
+                        ("jerk_source", JERK_SOURCES)):
+        code = variables[name]
+        assert (code.type, code.minimum, code.maximum) == ("Integer", 0, len(names) - 1), name
     noise = {name: value for name, value in defaults.items() if name not in expected}
     assert noise and not any(noise.values())
     header = (CONTROLLER_MODEL.sources / "model.h").read_text()
@@ -135,7 +144,8 @@ def test_an_fmu_state_taken_mid_run_continues_the_same():
 def _steps_of(fmu_file, version: int, parameters: dict[str, float], inputs) -> list[list[float]]:
     """Every output after each step of the FMI ``version`` FMU, the inputs set before each."""
     md = fmpy.read_model_description(str(fmu_file))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
+    variables = {v.name: v for v in md.modelVariables}
+    vr = {name: v.valueReference for name, v in variables.items()}
     slave = (FMU2Slave if version == 2 else FMU3Slave)(
         guid=md.guid, unzipDirectory=fmpy.extract(str(fmu_file)),
         modelIdentifier="AdaptiveController", instanceName="controller")
@@ -147,7 +157,7 @@ def _steps_of(fmu_file, version: int, parameters: dict[str, float], inputs) -> l
         slave.enterInitializationMode()
     else:
         slave.enterInitializationMode(startTime=0.0)
-    set_([vr[name] for name in parameters], list(parameters.values()))
+    set_parameters(slave, variables, parameters)
     slave.exitInitializationMode()
     outputs = [vr[name] for name in OUTPUTS]
     rows = []

@@ -16,7 +16,8 @@ from hydrocyl import cli
 from hydrocyl.cosim.controller_fmu import controller_parameters
 from hydrocyl.cosim.plant import run_cosimulation
 from hydrocyl.cosim.scenario import load_scenario
-from hydrocyl.cosim.ssp import export_ssp, scenario_signals_parameters, system_parameters
+from hydrocyl.cosim.ssp import (bound_value, export_ssp, scenario_signals_parameters,
+                                system_parameters)
 from hydrocyl.studies.ssp_runs import python_run, run_fmpy, run_libcosim
 from support import controller_fmu_path, fmu_path, scenario_signals_fmu_path
 
@@ -45,12 +46,22 @@ def test_the_ssd_is_ssp_1_0_with_the_loop_the_parameters_and_the_experiment(tmp_
     assert set(components) == {"plant", "controller", "scenario"}
     assert "y" in {c.name for c in components["plant"].connectors if c.kind == "output"}
     assert "y_nom" in {c.name for c in components["scenario"].connectors if c.kind == "output"}
-    bound = {name: {p.name: float(p.value) for b in c.parameterBindings
+    bound = {name: {p.name: (p.type, p.value) for b in c.parameterBindings
                     for values in b.parameterValues for p in values.parameters}
              for name, c in components.items()}
-    assert bound == system_parameters(scenario, True)
-    assert bound["controller"] == controller_parameters(scenario, True)
-    assert bound["controller"]["acceleration_std"] == 0.02 and bound["controller"]["noise_seed"] == 2
+    identifiers = {"plant": fmus["plant_fmu"], "controller": fmus["controller_fmu"],
+                   "scenario": fmus["scenario_fmu"]}
+    for name, parameters in system_parameters(scenario, True).items():
+        variables = {v.name: v for v in
+                     fmpy.read_model_description(str(identifiers[name])).modelVariables}
+        assert {parameter: (f"ssv:{kind}", text) for parameter, (kind, text)
+                in bound[name].items()} == {parameter: bound_value(variables[parameter], value)
+                                            for parameter, value in parameters.items()}
+    assert set(bound["controller"]) == set(controller_parameters(scenario, True))
+    assert bound["controller"]["acceleration_std"] == ("Real", "0.02")
+    assert bound["controller"]["noise_seed"] == ("Real", "2.0")
+    assert bound["controller"]["mode"] == ("Integer", "2")  # the Enumeration's item value
+    assert bound["scenario"]["trajectory"] == ("Integer", "0")
     connections = {(c.startElement, c.startConnector, c.endElement, c.endConnector)
                    for c in ssd.system.connections}
     assert ("controller", "U", "plant", "U") in connections
@@ -107,8 +118,14 @@ def test_the_scenario_fmu_gives_the_nominal_trajectory_and_disturbance_bit_for_b
     """as the Python trajectory and disturbance compute them with libm, one time at a time (the
     master loop's numpy arrays are the same where numpy's exp, sin and cos are libm's)"""
     scenario = load_scenario(name, {"duration": DURATION})
+    variables = {v.name: v for v in
+                 fmpy.read_model_description(str(fmus["scenario_fmu"])).modelVariables}
+    start = {}
+    for name, value in scenario_signals_parameters(scenario).items():
+        kind, text = bound_value(variables[name], value)  # (the Enumeration by its item's value)
+        start[name] = int(text) if kind == "ssv:Integer" else float(text)
     rows = fmpy.simulate_fmu(str(fmus["scenario_fmu"]), stop_time=DURATION, output_interval=1e-3,
-                             start_values=scenario_signals_parameters(scenario))
+                             start_values=start)
     d = scenario.disturbance
     for k, row in enumerate(rows):
         t = k * 1e-3
