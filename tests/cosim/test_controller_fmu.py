@@ -29,7 +29,7 @@ from hydrocyl.cosim.controller_fmu import OUTPUTS, FmuController, controller_par
 from hydrocyl.fmu import build as builder
 from hydrocyl.fmu.fmi3 import build_fmu3
 from hydrocyl.cosim.master import simulate
-from hydrocyl.cosim.plant import set_parameters
+from hydrocyl.cosim.plant import PlantError, set_parameters
 from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.errors import UserError
 from hydrocyl.studies.controller_fmu_validation import cases, compare, validate_case
@@ -198,3 +198,9 @@ def test_the_other_settings_run_the_python_controllers_loop(settings, monkeypatc
         in_c = simulate(loaded, mode=mode, noisy=True, controller_fmu=controller_fmu_path())
         result = compare(python, in_c)
         assert result.problems == [] and not any(result.differences.values()), (mode, result)
+
+
+def test_a_code_outside_its_bounds_is_refused_at_initialization():
+    parameters = controller_parameters(load_scenario("fig1"), noisy=False) | {"mode": 3}
+    with pytest.raises(PlantError, match=r"refused its initialization.*mode = 3 must be an integer in \[0, 2\]"):
+        FmuController(parameters, controller_fmu_path())
