@@ -3,6 +3,8 @@
 # loops over instantiate / initialize / step / get / FMU states / serialize / errors / free under
 # valgrind; any memory error or leak fails. tests/c/fmu3_loop.c does the same with the FMI 3.0 FMU
 # (co-simulation with and without intermediate update, and model exchange instances).
+# tests/c/fmu_hostile.c and fmu3_hostile.c: importers that free the instance from their callbacks
+# and hand in a crafted FMU state.
 # Usage: ci/memcheck.sh [FMU] [LOOPS] [FMU3]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -35,3 +37,15 @@ gcc -std=c99 -O1 -g -Wall -Wextra -Wpedantic -Werror -I "$work/fmu3/sources" -I 
 echo "== valgrind over $loops co-simulation/model-exchange loops of $fmu3 (FMI 3.0)"
 valgrind --quiet --leak-check=full --error-exitcode=1 \
     "$work/fmu3_loop" "$work/fmu3/binaries/x86_64-linux/HydraulicCylinderLuGre.so" "$loops"
+
+# importers that free the instance from their callbacks and hand in a crafted FMU state
+# (tests/fmu/test_fmu_hostile.py runs the same against the sanitizer builds)
+gcc -std=c99 -O1 -g -Wall -Wextra -Wpedantic -Werror -I "$work/fmu/sources" -I "$fmi_headers" \
+    tests/c/fmu_hostile.c -o "$work/fmu_hostile" -ldl
+gcc -std=c99 -O1 -g -Wall -Wextra -Wpedantic -Werror -I "$work/fmu3/sources" -I "$fmi_headers" \
+    tests/c/fmu3_hostile.c -o "$work/fmu3_hostile" -ldl
+echo "== valgrind over the hostile importers of $fmu and $fmu3"
+valgrind --quiet --leak-check=full --error-exitcode=1 \
+    "$work/fmu_hostile" "$work/fmu/binaries/linux64/HydraulicCylinderLuGre.so"
+valgrind --quiet --leak-check=full --error-exitcode=1 \
+    "$work/fmu3_hostile" "$work/fmu3/binaries/x86_64-linux/HydraulicCylinderLuGre.so"

@@ -91,6 +91,7 @@ static const InstanceVersion FMI2 = {
     .status_discard = fmi2Discard,
     .status_error = fmi2Error,
     .mode_instantiated = MODE_INSTANTIATED,
+    .mode_initialization = MODE_INITIALIZATION,
     .mode_error = MODE_ERROR,
     .model_exchange_modes = ME_MODES,
     .co_simulation_modes = CS_MODES,
@@ -105,6 +106,16 @@ static const InstanceVersion FMI2 = {
 
 /* fmi2GetInteger and fmi2SetInteger serve FMI 2.0's Integer and Enumeration variables. */
 #define INTEGER_TYPES (TYPE_MASK(TYPE_INTEGER) | TYPE_MASK(TYPE_ENUMERATION))
+
+/* Every FMI 2.0 call on an instance (instance.h, instance_enter): the public function counts the
+   call around its body name##_call. */
+#define FMI2_CALL(name, handle, parameters, arguments) \
+    static fmi2Status name##_call parameters; \
+    fmi2Status name parameters { \
+        void *entered = instance_enter(handle); \
+        return (fmi2Status)instance_leave(entered, name##_call arguments); \
+    } \
+    static fmi2Status name##_call parameters
 
 #define BEGIN(allowed_modes, function) \
     Instance *inst = instance_begin(c, allowed_modes, function); \
@@ -156,12 +167,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     return inst;
 }
 
-void fmi2FreeInstance(fmi2Component c) {
-    if (c) instance_free((Instance *)c);
-}
+/* (from inside one of the FMU's calls, i.e. from a callback: when that call returns) */
+void fmi2FreeInstance(fmi2Component c) { instance_request_free(c); }
 
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
-                               const fmi2String categories[]) {
+FMI2_CALL(fmi2SetDebugLogging, c,
+          (fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+           const fmi2String categories[]),
+          (c, loggingOn, nCategories, categories)) {
     BEGIN(ALL_MODES, "fmi2SetDebugLogging");
     if (nCategories > 0 && !categories)
         return fail(inst, "fmi2SetDebugLogging: categories is NULL for %lu categories",
@@ -179,28 +191,29 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
                                       "fmi2SetDebugLogging");
 }
 
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
-                               fmi2Real startTime, fmi2Boolean stopTimeDefined,
-                               fmi2Real stopTime) {
+FMI2_CALL(fmi2SetupExperiment, c,
+          (fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance, fmi2Real startTime,
+           fmi2Boolean stopTimeDefined, fmi2Real stopTime),
+          (c, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)) {
     BEGIN(MODE_INSTANTIATED, "fmi2SetupExperiment");
     return instance_setup_experiment(inst, toleranceDefined, tolerance, startTime,
                                      stopTimeDefined, stopTime, "fmi2SetupExperiment");
 }
 
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+FMI2_CALL(fmi2EnterInitializationMode, c, (fmi2Component c), (c)) {
     BEGIN(MODE_INSTANTIATED, "fmi2EnterInitializationMode");
     inst->mode = MODE_INITIALIZATION;
     simulation_load_start(&inst->sim);
     return fmi2OK;
 }
 
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+FMI2_CALL(fmi2ExitInitializationMode, c, (fmi2Component c), (c)) {
     BEGIN(MODE_INITIALIZATION, "fmi2ExitInitializationMode");
     return instance_exit_initialization(
         inst, inst->model_exchange ? MODE_EVENT : MODE_STEP_COMPLETE, "fmi2ExitInitializationMode");
 }
 
-fmi2Status fmi2Terminate(fmi2Component c) {
+FMI2_CALL(fmi2Terminate, c, (fmi2Component c), (c)) {
     const Simulation *s;
     BEGIN(MODE_STEP_COMPLETE | MODE_STEP_FAILED | MODE_EVENT | MODE_CONTINUOUS_TIME,
           "fmi2Terminate");
@@ -214,7 +227,7 @@ fmi2Status fmi2Terminate(fmi2Component c) {
     return fmi2OK;
 }
 
-fmi2Status fmi2Reset(fmi2Component c) {
+FMI2_CALL(fmi2Reset, c, (fmi2Component c), (c)) {
     BEGIN(ALL_MODES, "fmi2Reset");
     instance_reset(inst);
     return fmi2OK;
@@ -222,8 +235,9 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 /* ---- get and set ----------------------------------------------------------------------------- */
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       fmi2Real value[]) {
+FMI2_CALL(fmi2GetReal, c,
+          (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]),
+          (c, vr, nvr, value)) {
     double outputs[OUTPUTS_LENGTH], derivatives[STATES_LENGTH];
     int derivatives_known = 0;
     size_t i;
@@ -252,8 +266,9 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     return fmi2OK;
 }
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       const fmi2Real value[]) {
+FMI2_CALL(fmi2SetReal, c,
+          (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]),
+          (c, vr, nvr, value)) {
     size_t i;
     BEGIN(MASK_SET, "fmi2SetReal");
     REQUIRE_ARRAYS(vr, nvr, value, "fmi2SetReal");
@@ -324,41 +339,48 @@ static fmi2Status no_such_variables(fmi2Component c, int allowed_modes, const ch
     return fmi2OK;
 }
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Integer value[]) {
+FMI2_CALL(fmi2GetInteger, c,
+          (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]),
+          (c, vr, nvr, value)) {
     return get_discrete(c, INTEGER_TYPES, "fmi2GetInteger", vr, nvr, value);
 }
 
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Boolean value[]) {
+FMI2_CALL(fmi2GetBoolean, c,
+          (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]),
+          (c, vr, nvr, value)) {
     return get_discrete(c, TYPE_MASK(TYPE_BOOLEAN), "fmi2GetBoolean", vr, nvr, value);
 }
 
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         fmi2String value[]) {
+FMI2_CALL(fmi2GetString, c,
+          (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]),
+          (c, vr, nvr, value)) {
     return no_such_variables(c, MASK_GET, "fmi2GetString", vr, nvr, value);
 }
 
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Integer value[]) {
+FMI2_CALL(fmi2SetInteger, c,
+          (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]),
+          (c, vr, nvr, value)) {
     return set_discrete(c, INTEGER_TYPES, "fmi2SetInteger", vr, nvr, value);
 }
 
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Boolean value[]) {
+FMI2_CALL(fmi2SetBoolean, c,
+          (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]),
+          (c, vr, nvr, value)) {
     return set_discrete(c, TYPE_MASK(TYPE_BOOLEAN), "fmi2SetBoolean", vr, nvr, value);
 }
 
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[]) {
+FMI2_CALL(fmi2SetString, c,
+          (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]),
+          (c, vr, nvr, value)) {
     return no_such_variables(c, MASK_SET, "fmi2SetString", vr, nvr, value);
 }
 
 /* ---- stepping -------------------------------------------------------------------------------- */
 
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
-                      fmi2Real communicationStepSize,
-                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+FMI2_CALL(fmi2DoStep, c,
+          (fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+           fmi2Boolean noSetFMUStatePriorToCurrentPoint),
+          (c, currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint)) {
     SolverStatus status;
     const Simulation *sim;
     char state[64 * STATES_LENGTH];
@@ -391,7 +413,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     return inst->warned ? fmi2Warning : fmi2OK;
 }
 
-fmi2Status fmi2CancelStep(fmi2Component c) {
+FMI2_CALL(fmi2CancelStep, c, (fmi2Component c), (c)) {
     /* doStep is synchronous: there is never a step in progress to cancel */
     BEGIN(MASK_NONE, "fmi2CancelStep");
     return fmi2Error;
@@ -403,13 +425,17 @@ static fmi2Status status_not_available(Instance *inst, const char *function, int
     return fmi2Discard;
 }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+FMI2_CALL(fmi2GetStatus, c,
+          (fmi2Component c, const fmi2StatusKind s, fmi2Status *value),
+          (c, s, value)) {
     BEGIN(MASK_STATUS, "fmi2GetStatus");
     REQUIRE_POINTER(value, "fmi2GetStatus");
     return status_not_available(inst, "fmi2GetStatus", (int)s);
 }
 
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+FMI2_CALL(fmi2GetRealStatus, c,
+          (fmi2Component c, const fmi2StatusKind s, fmi2Real *value),
+          (c, s, value)) {
     BEGIN(MASK_STATUS, "fmi2GetRealStatus");
     REQUIRE_POINTER(value, "fmi2GetRealStatus");
     if (s != fmi2LastSuccessfulTime) return status_not_available(inst, "fmi2GetRealStatus", s);
@@ -417,13 +443,17 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     return fmi2OK;
 }
 
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+FMI2_CALL(fmi2GetIntegerStatus, c,
+          (fmi2Component c, const fmi2StatusKind s, fmi2Integer *value),
+          (c, s, value)) {
     BEGIN(MASK_STATUS, "fmi2GetIntegerStatus");
     REQUIRE_POINTER(value, "fmi2GetIntegerStatus");
     return status_not_available(inst, "fmi2GetIntegerStatus", (int)s);
 }
 
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+FMI2_CALL(fmi2GetBooleanStatus, c,
+          (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value),
+          (c, s, value)) {
     BEGIN(MASK_STATUS, "fmi2GetBooleanStatus");
     REQUIRE_POINTER(value, "fmi2GetBooleanStatus");
     if (s != fmi2Terminated) return status_not_available(inst, "fmi2GetBooleanStatus", s);
@@ -431,7 +461,9 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
     return fmi2OK;
 }
 
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+FMI2_CALL(fmi2GetStringStatus, c,
+          (fmi2Component c, const fmi2StatusKind s, fmi2String *value),
+          (c, s, value)) {
     BEGIN(MASK_STATUS, "fmi2GetStringStatus");
     REQUIRE_POINTER(value, "fmi2GetStringStatus");
     return status_not_available(inst, "fmi2GetStringStatus", (int)s);
@@ -439,10 +471,11 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 
 /* ---- unsupported capabilities (declared false in the model description) --------------------- */
 
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
-                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
-                                        size_t nKnown, const fmi2Real dvKnown[],
-                                        fmi2Real dvUnknown[]) {
+FMI2_CALL(fmi2GetDirectionalDerivative, c,
+          (fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
+           const fmi2ValueReference vKnown_ref[], size_t nKnown, const fmi2Real dvKnown[],
+           fmi2Real dvUnknown[]),
+          (c, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown)) {
     BEGIN(MASK_GET, "fmi2GetDirectionalDerivative");
     (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown,
         (void)dvUnknown;
@@ -452,9 +485,10 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 
 /* canInterpolateInputs = true: first derivatives of the inputs, a first-order hold over the
    following doSteps until set again (0 holds the input). Co-simulation only. */
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
-                                       size_t nvr, const fmi2Integer order[],
-                                       const fmi2Real value[]) {
+FMI2_CALL(fmi2SetRealInputDerivatives, c,
+          (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer order[],
+           const fmi2Real value[]),
+          (c, vr, nvr, order, value)) {
     size_t i;
     BEGIN(MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE,
           "fmi2SetRealInputDerivatives");
@@ -481,9 +515,10 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
     return fmi2OK;
 }
 
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
-                                        size_t nvr, const fmi2Integer order[],
-                                        fmi2Real value[]) {
+FMI2_CALL(fmi2GetRealOutputDerivatives, c,
+          (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer order[],
+           fmi2Real value[]),
+          (c, vr, nvr, order, value)) {
     BEGIN(MASK_OUTPUT_DERIVATIVES, "fmi2GetRealOutputDerivatives");
     (void)vr, (void)nvr, (void)order, (void)value;
     return fail(inst, "fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder "
@@ -496,7 +531,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     Instance *inst = instance_begin_model_exchange(c, allowed_modes, function); \
     if (!inst) return fmi2Error
 
-fmi2Status fmi2EnterEventMode(fmi2Component c) {
+FMI2_CALL(fmi2EnterEventMode, c, (fmi2Component c), (c)) {
     BEGIN_ME(MODE_EVENT | MODE_CONTINUOUS_TIME, "fmi2EnterEventMode");
     inst->mode = MODE_EVENT;
     return fmi2OK;
@@ -506,7 +541,9 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
    time events: an event changes the continuous state only where the model's state event says so;
    otherwise the integrator restarts at the switch of the right-hand side that an event indicator
    found. */
-fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *fmi2eventInfo) {
+FMI2_CALL(fmi2NewDiscreteStates, c,
+          (fmi2Component c, fmi2EventInfo *fmi2eventInfo),
+          (c, fmi2eventInfo)) {
     BEGIN_ME(MODE_EVENT, "fmi2NewDiscreteStates");
     REQUIRE_POINTER(fmi2eventInfo, "fmi2NewDiscreteStates");
     fmi2eventInfo->newDiscreteStatesNeeded = fmi2False;
@@ -520,17 +557,17 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *fmi2eventInfo) 
     return fmi2OK;
 }
 
-fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+FMI2_CALL(fmi2EnterContinuousTimeMode, c, (fmi2Component c), (c)) {
     BEGIN_ME(MODE_EVENT, "fmi2EnterContinuousTimeMode");
     inst->mode = MODE_CONTINUOUS_TIME;
     return fmi2OK;
 }
 
 /* The model's per-step observer runs here, after each step the importer's integrator accepted. */
-fmi2Status fmi2CompletedIntegratorStep(fmi2Component c,
-                                       fmi2Boolean noSetFMUStatePriorToCurrentPoint,
-                                       fmi2Boolean *enterEventMode,
-                                       fmi2Boolean *terminateSimulation) {
+FMI2_CALL(fmi2CompletedIntegratorStep, c,
+          (fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+           fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation),
+          (c, noSetFMUStatePriorToCurrentPoint, enterEventMode, terminateSimulation)) {
     BEGIN_ME(MODE_CONTINUOUS_TIME, "fmi2CompletedIntegratorStep");
     REQUIRE_POINTER(enterEventMode, "fmi2CompletedIntegratorStep");
     REQUIRE_POINTER(terminateSimulation, "fmi2CompletedIntegratorStep");
@@ -540,12 +577,14 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c,
     return instance_observe(inst);
 }
 
-fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+FMI2_CALL(fmi2SetTime, c, (fmi2Component c, fmi2Real time), (c, time)) {
     BEGIN_ME(MODE_EVENT | MODE_CONTINUOUS_TIME, "fmi2SetTime");
     return instance_set_time(inst, time, "fmi2SetTime");
 }
 
-fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+FMI2_CALL(fmi2SetContinuousStates, c,
+          (fmi2Component c, const fmi2Real x[], size_t nx),
+          (c, x, nx)) {
     BEGIN_ME(MODE_CONTINUOUS_TIME, "fmi2SetContinuousStates");
     REQUIRE_COUNT(x, nx, N_STATES, "fmi2SetContinuousStates");
     return instance_set_continuous_states(inst, x, "fmi2SetContinuousStates");
@@ -554,14 +593,18 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n
 #define MASK_ME_GET (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED \
                      | MODE_ERROR)
 
-fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
+FMI2_CALL(fmi2GetDerivatives, c,
+          (fmi2Component c, fmi2Real derivatives[], size_t nx),
+          (c, derivatives, nx)) {
     BEGIN_ME(MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED | MODE_ERROR,
              "fmi2GetDerivatives");
     REQUIRE_COUNT(derivatives, nx, N_STATES, "fmi2GetDerivatives");
     return instance_get_derivatives(inst, derivatives, "fmi2GetDerivatives");
 }
 
-fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
+FMI2_CALL(fmi2GetEventIndicators, c,
+          (fmi2Component c, fmi2Real eventIndicators[], size_t ni),
+          (c, eventIndicators, ni)) {
     BEGIN_ME(MASK_ME_GET, "fmi2GetEventIndicators");
     REQUIRE_COUNT(eventIndicators, ni, N_EVENT_INDICATORS, "fmi2GetEventIndicators");
     if (inst->mode == MODE_INITIALIZATION) simulation_load_start(&inst->sim);
@@ -569,7 +612,7 @@ fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], s
     return fmi2OK;
 }
 
-fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+FMI2_CALL(fmi2GetContinuousStates, c, (fmi2Component c, fmi2Real x[], size_t nx), (c, x, nx)) {
     size_t i;
     BEGIN_ME(MASK_ME_GET, "fmi2GetContinuousStates");
     REQUIRE_COUNT(x, nx, N_STATES, "fmi2GetContinuousStates");
@@ -578,7 +621,9 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
     return fmi2OK;
 }
 
-fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
+FMI2_CALL(fmi2GetNominalsOfContinuousStates, c,
+          (fmi2Component c, fmi2Real x_nominal[], size_t nx),
+          (c, x_nominal, nx)) {
     BEGIN_ME(MODE_INSTANTIATED | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED | MODE_ERROR,
              "fmi2GetNominalsOfContinuousStates");
     REQUIRE_COUNT(x_nominal, nx, N_STATES, "fmi2GetNominalsOfContinuousStates");
@@ -588,39 +633,43 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
 
 /* ---- FMU states ---------------------------------------------------------------------------- */
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+FMI2_CALL(fmi2GetFMUstate, c, (fmi2Component c, fmi2FMUstate *FMUstate), (c, FMUstate)) {
     BEGIN(ALL_MODES, "fmi2GetFMUstate");
     REQUIRE_POINTER(FMUstate, "fmi2GetFMUstate");
     return fmu_state_get(inst, FMUstate, "fmi2GetFMUstate");
 }
 
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
+FMI2_CALL(fmi2SetFMUstate, c, (fmi2Component c, fmi2FMUstate FMUstate), (c, FMUstate)) {
     BEGIN(ALL_MODES, "fmi2SetFMUstate");
     return fmu_state_set(inst, FMUstate, "fmi2SetFMUstate");
 }
 
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+FMI2_CALL(fmi2FreeFMUstate, c, (fmi2Component c, fmi2FMUstate *FMUstate), (c, FMUstate)) {
     BEGIN(ALL_MODES, "fmi2FreeFMUstate");
     REQUIRE_POINTER(FMUstate, "fmi2FreeFMUstate");
     return fmu_state_free(inst, FMUstate, "fmi2FreeFMUstate");
 }
 
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
+FMI2_CALL(fmi2SerializedFMUstateSize, c,
+          (fmi2Component c, fmi2FMUstate FMUstate, size_t *size),
+          (c, FMUstate, size)) {
     BEGIN(ALL_MODES, "fmi2SerializedFMUstateSize");
     REQUIRE_POINTER(size, "fmi2SerializedFMUstateSize");
     return fmu_state_serialized_size(inst, FMUstate, size, "fmi2SerializedFMUstateSize");
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
-                                 fmi2Byte serializedState[], size_t size) {
+FMI2_CALL(fmi2SerializeFMUstate, c,
+          (fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size),
+          (c, FMUstate, serializedState, size)) {
     BEGIN(ALL_MODES, "fmi2SerializeFMUstate");
     REQUIRE_POINTER(serializedState, "fmi2SerializeFMUstate");
     return fmu_state_serialize(inst, FMUstate, (unsigned char *)serializedState, size,
                               "fmi2SerializeFMUstate");
 }
 
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
-                                   size_t size, fmi2FMUstate *FMUstate) {
+FMI2_CALL(fmi2DeSerializeFMUstate, c,
+          (fmi2Component c, const fmi2Byte serializedState[], size_t size, fmi2FMUstate *FMUstate),
+          (c, serializedState, size, FMUstate)) {
     BEGIN(ALL_MODES, "fmi2DeSerializeFMUstate");
     REQUIRE_POINTER(serializedState, "fmi2DeSerializeFMUstate");
     REQUIRE_POINTER(FMUstate, "fmi2DeSerializeFMUstate");

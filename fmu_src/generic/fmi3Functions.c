@@ -106,6 +106,7 @@ static const InstanceVersion FMI3 = {
     .status_discard = fmi3Discard,
     .status_error = fmi3Error,
     .mode_instantiated = MODE_INSTANTIATED,
+    .mode_initialization = MODE_INITIALIZATION,
     .mode_error = MODE_ERROR,
     .model_exchange_modes = ME_MODES,
     .co_simulation_modes = CS_MODES,
@@ -117,6 +118,16 @@ static const InstanceVersion FMI3 = {
     .type_functions = { "fmi3GetFloat64 and fmi3SetFloat64", "fmi3GetInt32 and fmi3SetInt32",
                         "fmi3GetBoolean and fmi3SetBoolean", "fmi3GetInt64 and fmi3SetInt64" },
 };
+
+/* Every FMI 3.0 call on an instance (instance.h, instance_enter): the public function counts the
+   call around its body name##_call. */
+#define FMI3_CALL(name, handle, parameters, arguments) \
+    static fmi3Status name##_call parameters; \
+    fmi3Status name parameters { \
+        void *entered = instance_enter(handle); \
+        return (fmi3Status)instance_leave(entered, name##_call arguments); \
+    } \
+    static fmi3Status name##_call parameters
 
 #define BEGIN(allowed_modes, function) \
     Instance *inst = instance_begin(instance, allowed_modes, function); \
@@ -134,8 +145,10 @@ static const InstanceVersion FMI3 = {
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
-fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
-                               const fmi3String categories[]) {
+FMI3_CALL(fmi3SetDebugLogging, instance,
+          (fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+           const fmi3String categories[]),
+          (instance, loggingOn, nCategories, categories)) {
     BEGIN(ALL_MODES, "fmi3SetDebugLogging");
     if (nCategories > 0 && !categories)
         return fail(inst, "fmi3SetDebugLogging: categories is NULL for %lu categories",
@@ -248,13 +261,13 @@ fmi3Instance fmi3InstantiateScheduledExecution(
     return NULL;
 }
 
-void fmi3FreeInstance(fmi3Instance instance) {
-    if (instance) instance_free((Instance *)instance);
-}
+/* (from inside one of the FMU's calls, i.e. from a callback: when that call returns) */
+void fmi3FreeInstance(fmi3Instance instance) { instance_request_free(instance); }
 
-fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined,
-                                       fmi3Float64 tolerance, fmi3Float64 startTime,
-                                       fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+FMI3_CALL(fmi3EnterInitializationMode, instance,
+          (fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
+           fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime),
+          (instance, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)) {
     BEGIN(MODE_INSTANTIATED, "fmi3EnterInitializationMode");
     if (instance_setup_experiment(inst, toleranceDefined, tolerance, startTime, stopTimeDefined,
                                   stopTime, "fmi3EnterInitializationMode") != fmi3OK)
@@ -264,20 +277,20 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     return fmi3OK;
 }
 
-fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
+FMI3_CALL(fmi3ExitInitializationMode, instance, (fmi3Instance instance), (instance)) {
     BEGIN(MODE_INITIALIZATION, "fmi3ExitInitializationMode");
     return instance_exit_initialization(inst, inst->model_exchange ? MODE_EVENT : MODE_STEP,
                                         "fmi3ExitInitializationMode");
 }
 
 /* Model exchange only: co-simulation has no event mode here (hasEventMode = false). */
-fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
+FMI3_CALL(fmi3EnterEventMode, instance, (fmi3Instance instance), (instance)) {
     BEGIN(MODE_CONTINUOUS_TIME, "fmi3EnterEventMode");
     inst->mode = MODE_EVENT;
     return fmi3OK;
 }
 
-fmi3Status fmi3Terminate(fmi3Instance instance) {
+FMI3_CALL(fmi3Terminate, instance, (fmi3Instance instance), (instance)) {
     const Simulation *s;
     BEGIN(MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP, "fmi3Terminate");
     s = &inst->sim;
@@ -289,7 +302,7 @@ fmi3Status fmi3Terminate(fmi3Instance instance) {
     return fmi3OK;
 }
 
-fmi3Status fmi3Reset(fmi3Instance instance) {
+FMI3_CALL(fmi3Reset, instance, (fmi3Instance instance), (instance)) {
     BEGIN(ALL_MODES, "fmi3Reset");
     instance_reset(inst);
     return fmi3OK;
@@ -297,8 +310,10 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
 
 /* ---- get and set --------------------------------------------------------------------------- */
 
-fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                          size_t nValueReferences, fmi3Float64 values[], size_t nValues) {
+FMI3_CALL(fmi3GetFloat64, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, fmi3Float64 values[], size_t nValues),
+          (instance, valueReferences, nValueReferences, values, nValues)) {
     Simulation *sim;
     double outputs[OUTPUTS_LENGTH], derivatives[STATES_LENGTH], indicators[INDICATORS_LENGTH];
     int derivatives_known = 0, indicators_known = 0;
@@ -341,8 +356,10 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     return fmi3OK;
 }
 
-fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                          size_t nValueReferences, const fmi3Float64 values[], size_t nValues) {
+FMI3_CALL(fmi3SetFloat64, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, const fmi3Float64 values[], size_t nValues),
+          (instance, valueReferences, nValueReferences, values, nValues)) {
     size_t i;
     BEGIN(MASK_SET, "fmi3SetFloat64");
     REQUIRE_ARRAYS(valueReferences, nValueReferences, values, nValues, "fmi3SetFloat64");
@@ -388,9 +405,10 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     X(Int32, TYPE_INTEGER) X(Int64, TYPE_ENUMERATION) X(Boolean, TYPE_BOOLEAN)
 
 #define GET_DISCRETE(api_type, type) \
-    fmi3Status fmi3Get##api_type(fmi3Instance instance, const fmi3ValueReference valueReferences[], \
-                                 size_t nValueReferences, fmi3##api_type values[], \
-                                 size_t nValues) { \
+    FMI3_CALL(fmi3Get##api_type, instance, \
+              (fmi3Instance instance, const fmi3ValueReference valueReferences[], \
+               size_t nValueReferences, fmi3##api_type values[], size_t nValues), \
+              (instance, valueReferences, nValueReferences, values, nValues)) { \
         size_t i; \
         BEGIN(MASK_GET, "fmi3Get" #api_type); \
         REQUIRE_ARRAYS(valueReferences, nValueReferences, values, nValues, "fmi3Get" #api_type); \
@@ -404,9 +422,10 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
         return fmi3OK; \
     }
 #define SET_DISCRETE(api_type, type) \
-    fmi3Status fmi3Set##api_type(fmi3Instance instance, const fmi3ValueReference valueReferences[], \
-                                 size_t nValueReferences, const fmi3##api_type values[], \
-                                 size_t nValues) { \
+    FMI3_CALL(fmi3Set##api_type, instance, \
+              (fmi3Instance instance, const fmi3ValueReference valueReferences[], \
+               size_t nValueReferences, const fmi3##api_type values[], size_t nValues), \
+              (instance, valueReferences, nValueReferences, values, nValues)) { \
         size_t i; \
         BEGIN(MASK_SET, "fmi3Set" #api_type); \
         REQUIRE_ARRAYS(valueReferences, nValueReferences, values, nValues, "fmi3Set" #api_type); \
@@ -438,16 +457,19 @@ static fmi3Status no_such_variables(fmi3Instance instance, int allowed_modes,
 }
 
 #define GET_NONE(type) \
-    fmi3Status fmi3Get##type(fmi3Instance instance, const fmi3ValueReference valueReferences[], \
-                             size_t nValueReferences, fmi3##type values[], size_t nValues) { \
+    FMI3_CALL(fmi3Get##type, instance, \
+              (fmi3Instance instance, const fmi3ValueReference valueReferences[], \
+               size_t nValueReferences, fmi3##type values[], size_t nValues), \
+              (instance, valueReferences, nValueReferences, values, nValues)) { \
         (void)values, (void)nValues; \
         return no_such_variables(instance, MASK_GET, "fmi3Get" #type, valueReferences, \
                                  nValueReferences); \
     }
 #define SET_NONE(type) \
-    fmi3Status fmi3Set##type(fmi3Instance instance, const fmi3ValueReference valueReferences[], \
-                             size_t nValueReferences, const fmi3##type values[], \
-                             size_t nValues) { \
+    FMI3_CALL(fmi3Set##type, instance, \
+              (fmi3Instance instance, const fmi3ValueReference valueReferences[], \
+               size_t nValueReferences, const fmi3##type values[], size_t nValues), \
+              (instance, valueReferences, nValueReferences, values, nValues)) { \
         (void)values, (void)nValues; \
         return no_such_variables(instance, MASK_SET, "fmi3Set" #type, valueReferences, \
                                  nValueReferences); \
@@ -457,31 +479,38 @@ static fmi3Status no_such_variables(fmi3Instance instance, int allowed_modes,
 OTHER_TYPES(GET_NONE)
 OTHER_TYPES(SET_NONE)
 
-fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                         size_t nValueReferences, size_t valueSizes[], fmi3Binary values[],
-                         size_t nValues) {
+FMI3_CALL(fmi3GetBinary, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues),
+          (instance, valueReferences, nValueReferences, valueSizes, values, nValues)) {
     (void)valueSizes, (void)values, (void)nValues;
     return no_such_variables(instance, MASK_GET, "fmi3GetBinary", valueReferences,
                              nValueReferences);
 }
 
-fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                         size_t nValueReferences, const size_t valueSizes[],
-                         const fmi3Binary values[], size_t nValues) {
+FMI3_CALL(fmi3SetBinary, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, const size_t valueSizes[], const fmi3Binary values[],
+           size_t nValues),
+          (instance, valueReferences, nValueReferences, valueSizes, values, nValues)) {
     (void)valueSizes, (void)values, (void)nValues;
     return no_such_variables(instance, MASK_SET, "fmi3SetBinary", valueReferences,
                              nValueReferences);
 }
 
-fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                        size_t nValueReferences, fmi3Clock values[]) {
+FMI3_CALL(fmi3GetClock, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, fmi3Clock values[]),
+          (instance, valueReferences, nValueReferences, values)) {
     (void)values;
     return no_such_variables(instance, MASK_GET, "fmi3GetClock", valueReferences,
                              nValueReferences);
 }
 
-fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                        size_t nValueReferences, const fmi3Clock values[]) {
+FMI3_CALL(fmi3SetClock, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, const fmi3Clock values[]),
+          (instance, valueReferences, nValueReferences, values)) {
     (void)values;
     return no_such_variables(instance, MASK_SET, "fmi3SetClock", valueReferences,
                              nValueReferences);
@@ -496,124 +525,140 @@ static fmi3Status not_supported(fmi3Instance instance, const char *function, con
 
 #define NOT_SUPPORTED(function, why) return not_supported(instance, #function, why)
 
-fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance,
-                                               fmi3ValueReference valueReference,
-                                               size_t *nDependencies) {
+FMI3_CALL(fmi3GetNumberOfVariableDependencies, instance,
+          (fmi3Instance instance, fmi3ValueReference valueReference, size_t *nDependencies),
+          (instance, valueReference, nDependencies)) {
     (void)valueReference, (void)nDependencies;
     NOT_SUPPORTED(fmi3GetNumberOfVariableDependencies,
                   "providesPerElementDependencies = false: see the ModelStructure");
 }
 
-fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
-                                       size_t elementIndicesOfDependent[],
-                                       fmi3ValueReference independents[],
-                                       size_t elementIndicesOfIndependents[],
-                                       fmi3DependencyKind dependencyKinds[],
-                                       size_t nDependencies) {
+FMI3_CALL(fmi3GetVariableDependencies, instance,
+          (fmi3Instance instance, fmi3ValueReference dependent, size_t elementIndicesOfDependent[],
+           fmi3ValueReference independents[], size_t elementIndicesOfIndependents[],
+           fmi3DependencyKind dependencyKinds[], size_t nDependencies),
+          (instance, dependent, elementIndicesOfDependent, independents,
+           elementIndicesOfIndependents, dependencyKinds, nDependencies)) {
     (void)dependent, (void)elementIndicesOfDependent, (void)independents,
         (void)elementIndicesOfIndependents, (void)dependencyKinds, (void)nDependencies;
     NOT_SUPPORTED(fmi3GetVariableDependencies,
                   "providesPerElementDependencies = false: see the ModelStructure");
 }
 
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
-                                        size_t nUnknowns, const fmi3ValueReference knowns[],
-                                        size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
-                                        fmi3Float64 sensitivity[], size_t nSensitivity) {
+FMI3_CALL(fmi3GetDirectionalDerivative, instance,
+          (fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+           const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+           size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity),
+          (instance, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity,
+           nSensitivity)) {
     (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed,
         (void)sensitivity, (void)nSensitivity;
     NOT_SUPPORTED(fmi3GetDirectionalDerivative, "providesDirectionalDerivatives = false");
 }
 
-fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
-                                    size_t nUnknowns, const fmi3ValueReference knowns[],
-                                    size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
-                                    fmi3Float64 sensitivity[], size_t nSensitivity) {
+FMI3_CALL(fmi3GetAdjointDerivative, instance,
+          (fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+           const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+           size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity),
+          (instance, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity,
+           nSensitivity)) {
     (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed,
         (void)sensitivity, (void)nSensitivity;
     NOT_SUPPORTED(fmi3GetAdjointDerivative, "providesAdjointDerivatives = false");
 }
 
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
+FMI3_CALL(fmi3EnterConfigurationMode, instance, (fmi3Instance instance), (instance)) {
     NOT_SUPPORTED(fmi3EnterConfigurationMode, "the FMU has no structural parameters");
 }
 
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
+FMI3_CALL(fmi3ExitConfigurationMode, instance, (fmi3Instance instance), (instance)) {
     NOT_SUPPORTED(fmi3ExitConfigurationMode, "the FMU has no structural parameters");
 }
 
 #define NO_CLOCKS "the FMU has no clocks"
 
-fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                  size_t nValueReferences, fmi3Float64 intervals[],
-                                  fmi3IntervalQualifier qualifiers[]) {
+FMI3_CALL(fmi3GetIntervalDecimal, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]),
+          (instance, valueReferences, nValueReferences, intervals, qualifiers)) {
     (void)valueReferences, (void)nValueReferences, (void)intervals, (void)qualifiers;
     NOT_SUPPORTED(fmi3GetIntervalDecimal, NO_CLOCKS);
 }
 
-fmi3Status fmi3GetIntervalFraction(fmi3Instance instance,
-                                   const fmi3ValueReference valueReferences[],
-                                   size_t nValueReferences, fmi3UInt64 counters[],
-                                   fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]) {
+FMI3_CALL(fmi3GetIntervalFraction, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+           fmi3IntervalQualifier qualifiers[]),
+          (instance, valueReferences, nValueReferences, counters, resolutions, qualifiers)) {
     (void)valueReferences, (void)nValueReferences, (void)counters, (void)resolutions,
         (void)qualifiers;
     NOT_SUPPORTED(fmi3GetIntervalFraction, NO_CLOCKS);
 }
 
-fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                               size_t nValueReferences, fmi3Float64 shifts[]) {
+FMI3_CALL(fmi3GetShiftDecimal, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, fmi3Float64 shifts[]),
+          (instance, valueReferences, nValueReferences, shifts)) {
     (void)valueReferences, (void)nValueReferences, (void)shifts;
     NOT_SUPPORTED(fmi3GetShiftDecimal, NO_CLOCKS);
 }
 
-fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                size_t nValueReferences, fmi3UInt64 counters[],
-                                fmi3UInt64 resolutions[]) {
+FMI3_CALL(fmi3GetShiftFraction, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]),
+          (instance, valueReferences, nValueReferences, counters, resolutions)) {
     (void)valueReferences, (void)nValueReferences, (void)counters, (void)resolutions;
     NOT_SUPPORTED(fmi3GetShiftFraction, NO_CLOCKS);
 }
 
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                  size_t nValueReferences, const fmi3Float64 intervals[]) {
+FMI3_CALL(fmi3SetIntervalDecimal, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, const fmi3Float64 intervals[]),
+          (instance, valueReferences, nValueReferences, intervals)) {
     (void)valueReferences, (void)nValueReferences, (void)intervals;
     NOT_SUPPORTED(fmi3SetIntervalDecimal, NO_CLOCKS);
 }
 
-fmi3Status fmi3SetIntervalFraction(fmi3Instance instance,
-                                   const fmi3ValueReference valueReferences[],
-                                   size_t nValueReferences, const fmi3UInt64 counters[],
-                                   const fmi3UInt64 resolutions[]) {
+FMI3_CALL(fmi3SetIntervalFraction, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]),
+          (instance, valueReferences, nValueReferences, counters, resolutions)) {
     (void)valueReferences, (void)nValueReferences, (void)counters, (void)resolutions;
     NOT_SUPPORTED(fmi3SetIntervalFraction, NO_CLOCKS);
 }
 
-fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                               size_t nValueReferences, const fmi3Float64 shifts[]) {
+FMI3_CALL(fmi3SetShiftDecimal, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, const fmi3Float64 shifts[]),
+          (instance, valueReferences, nValueReferences, shifts)) {
     (void)valueReferences, (void)nValueReferences, (void)shifts;
     NOT_SUPPORTED(fmi3SetShiftDecimal, NO_CLOCKS);
 }
 
-fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                size_t nValueReferences, const fmi3UInt64 counters[],
-                                const fmi3UInt64 resolutions[]) {
+FMI3_CALL(fmi3SetShiftFraction, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]),
+          (instance, valueReferences, nValueReferences, counters, resolutions)) {
     (void)valueReferences, (void)nValueReferences, (void)counters, (void)resolutions;
     NOT_SUPPORTED(fmi3SetShiftFraction, NO_CLOCKS);
 }
 
-fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
-                                      fmi3Float64 activationTime) {
+FMI3_CALL(fmi3ActivateModelPartition, instance,
+          (fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime),
+          (instance, clockReference, activationTime)) {
     (void)clockReference, (void)activationTime;
     NOT_SUPPORTED(fmi3ActivateModelPartition, "no ScheduledExecution interface");
 }
 
-fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
+FMI3_CALL(fmi3EnterStepMode, instance, (fmi3Instance instance), (instance)) {
     NOT_SUPPORTED(fmi3EnterStepMode, "co-simulation has no event mode: hasEventMode = false");
 }
 
-fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance,
-                                    const fmi3ValueReference valueReferences[],
-                                    size_t nValueReferences, const fmi3Int32 orders[],
-                                    fmi3Float64 values[], size_t nValues) {
+FMI3_CALL(fmi3GetOutputDerivatives, instance,
+          (fmi3Instance instance, const fmi3ValueReference valueReferences[],
+           size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[],
+           size_t nValues),
+          (instance, valueReferences, nValueReferences, orders, values, nValues)) {
     (void)valueReferences, (void)nValueReferences, (void)orders, (void)values, (void)nValues;
     NOT_SUPPORTED(fmi3GetOutputDerivatives, "maxOutputDerivativeOrder = 0");
 }
@@ -624,7 +669,7 @@ fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance,
     Instance *inst = instance_begin_model_exchange(instance, allowed_modes, function); \
     if (!inst) return fmi3Error
 
-fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
+FMI3_CALL(fmi3EvaluateDiscreteStates, instance, (fmi3Instance instance), (instance)) {
     /* no discrete states: nothing to evaluate */
     BEGIN_ME(MODE_EVENT, "fmi3EvaluateDiscreteStates");
     return fmi3OK;
@@ -633,12 +678,14 @@ fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
 /* No discrete states (a model that samples offers co-simulation only) and no time events: an
    event changes the continuous state only where the model's state event says so, as the
    co-simulation solver applies it (and as fmi2NewDiscreteStates does). */
-fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
-                                    fmi3Boolean *terminateSimulation,
-                                    fmi3Boolean *nominalsOfContinuousStatesChanged,
-                                    fmi3Boolean *valuesOfContinuousStatesChanged,
-                                    fmi3Boolean *nextEventTimeDefined,
-                                    fmi3Float64 *nextEventTime) {
+FMI3_CALL(fmi3UpdateDiscreteStates, instance,
+          (fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
+           fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+           fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
+           fmi3Float64 *nextEventTime),
+          (instance, discreteStatesNeedUpdate, terminateSimulation,
+           nominalsOfContinuousStatesChanged, valuesOfContinuousStatesChanged, nextEventTimeDefined,
+           nextEventTime)) {
     BEGIN_ME(MODE_EVENT, "fmi3UpdateDiscreteStates");
     REQUIRE_POINTER(discreteStatesNeedUpdate, "fmi3UpdateDiscreteStates");
     REQUIRE_POINTER(terminateSimulation, "fmi3UpdateDiscreteStates");
@@ -656,17 +703,17 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
     return fmi3OK;
 }
 
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
+FMI3_CALL(fmi3EnterContinuousTimeMode, instance, (fmi3Instance instance), (instance)) {
     BEGIN_ME(MODE_EVENT, "fmi3EnterContinuousTimeMode");
     inst->mode = MODE_CONTINUOUS_TIME;
     return fmi3OK;
 }
 
 /* The model's per-step observer runs here, after each step the importer's integrator accepted. */
-fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
-                                       fmi3Boolean noSetFMUStatePriorToCurrentPoint,
-                                       fmi3Boolean *enterEventMode,
-                                       fmi3Boolean *terminateSimulation) {
+FMI3_CALL(fmi3CompletedIntegratorStep, instance,
+          (fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+           fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation),
+          (instance, noSetFMUStatePriorToCurrentPoint, enterEventMode, terminateSimulation)) {
     BEGIN_ME(MODE_CONTINUOUS_TIME, "fmi3CompletedIntegratorStep");
     REQUIRE_POINTER(enterEventMode, "fmi3CompletedIntegratorStep");
     REQUIRE_POINTER(terminateSimulation, "fmi3CompletedIntegratorStep");
@@ -676,28 +723,31 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
     return instance_observe(inst);
 }
 
-fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
+FMI3_CALL(fmi3SetTime, instance, (fmi3Instance instance, fmi3Float64 time), (instance, time)) {
     BEGIN_ME(MODE_EVENT | MODE_CONTINUOUS_TIME, "fmi3SetTime");
     return instance_set_time(inst, time, "fmi3SetTime");
 }
 
-fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
-                                   size_t nContinuousStates) {
+FMI3_CALL(fmi3SetContinuousStates, instance,
+          (fmi3Instance instance, const fmi3Float64 continuousStates[], size_t nContinuousStates),
+          (instance, continuousStates, nContinuousStates)) {
     BEGIN_ME(MODE_CONTINUOUS_TIME, "fmi3SetContinuousStates");
     REQUIRE_COUNT(continuousStates, nContinuousStates, N_STATES, "fmi3SetContinuousStates");
     return instance_set_continuous_states(inst, continuousStates, "fmi3SetContinuousStates");
 }
 
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
-                                             size_t nContinuousStates) {
+FMI3_CALL(fmi3GetContinuousStateDerivatives, instance,
+          (fmi3Instance instance, fmi3Float64 derivatives[], size_t nContinuousStates),
+          (instance, derivatives, nContinuousStates)) {
     BEGIN_ME(MASK_ME_GET, "fmi3GetContinuousStateDerivatives");
     REQUIRE_COUNT(derivatives, nContinuousStates, N_STATES, "fmi3GetContinuousStateDerivatives");
     if (inst->mode == MODE_INITIALIZATION) simulation_load_start(&inst->sim);
     return instance_get_derivatives(inst, derivatives, "fmi3GetContinuousStateDerivatives");
 }
 
-fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[],
-                                  size_t nEventIndicators) {
+FMI3_CALL(fmi3GetEventIndicators, instance,
+          (fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators),
+          (instance, eventIndicators, nEventIndicators)) {
     BEGIN_ME(MASK_ME_GET, "fmi3GetEventIndicators");
     REQUIRE_COUNT(eventIndicators, nEventIndicators, N_EVENT_INDICATORS,
                   "fmi3GetEventIndicators");
@@ -706,8 +756,9 @@ fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndica
     return fmi3OK;
 }
 
-fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[],
-                                   size_t nContinuousStates) {
+FMI3_CALL(fmi3GetContinuousStates, instance,
+          (fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates),
+          (instance, continuousStates, nContinuousStates)) {
     size_t i;
     BEGIN_ME(MASK_ME_GET, "fmi3GetContinuousStates");
     REQUIRE_COUNT(continuousStates, nContinuousStates, N_STATES, "fmi3GetContinuousStates");
@@ -716,8 +767,9 @@ fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuous
     return fmi3OK;
 }
 
-fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
-                                             size_t nContinuousStates) {
+FMI3_CALL(fmi3GetNominalsOfContinuousStates, instance,
+          (fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates),
+          (instance, nominals, nContinuousStates)) {
     BEGIN_ME(MASK_ME_GET, "fmi3GetNominalsOfContinuousStates");
     REQUIRE_COUNT(nominals, nContinuousStates, N_STATES, "fmi3GetNominalsOfContinuousStates");
     model_state_scales(&inst->sim.variables, nominals);
@@ -725,14 +777,18 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
 }
 
 /* The numbers may be asked for in any state (FMI 3.0's tables, as the Reference FMUs read them). */
-fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
+FMI3_CALL(fmi3GetNumberOfEventIndicators, instance,
+          (fmi3Instance instance, size_t *nEventIndicators),
+          (instance, nEventIndicators)) {
     BEGIN_ME(ALL_MODES, "fmi3GetNumberOfEventIndicators");
     REQUIRE_POINTER(nEventIndicators, "fmi3GetNumberOfEventIndicators");
     *nEventIndicators = N_EVENT_INDICATORS;
     return fmi3OK;
 }
 
-fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
+FMI3_CALL(fmi3GetNumberOfContinuousStates, instance,
+          (fmi3Instance instance, size_t *nContinuousStates),
+          (instance, nContinuousStates)) {
     BEGIN_ME(ALL_MODES, "fmi3GetNumberOfContinuousStates");
     REQUIRE_POINTER(nContinuousStates, "fmi3GetNumberOfContinuousStates");
     *nContinuousStates = N_STATES;
@@ -762,6 +818,9 @@ static int intermediate_inputs_at(void *context, double t) {
        variable), the step tentative (a later one may start earlier), no early return */
     self->intermediate_update(self->environment, t, fmi3True, fmi3False, fmi3False, fmi3False,
                               &early_return_requested, &early_return_time);
+    /* (freed inside the callback: the step ends, and the instance is freed as fmi3DoStep
+       returns) */
+    if (inst->free_requested) return 0;
     if (inst->mode != MODE_INTERMEDIATE_UPDATE) return 0; /* a call in it failed: Error */
     inst->mode = MODE_STEP;
     given->times[0] = given->times[1];
@@ -787,11 +846,14 @@ static void store_input_slopes(const IntermediateInputs *given, double slopes[IN
 /* fmi3Discard when the embedded solver fails: the state stays at *lastSuccessfulTime, from which
    the importer may step again (or terminate). fmi3Error when a call of the importer's inside its
    intermediateUpdate callback failed. */
-fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
-                      fmi3Float64 communicationStepSize,
-                      fmi3Boolean noSetFMUStatePriorToCurrentPoint,
-                      fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
-                      fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
+FMI3_CALL(fmi3DoStep, instance,
+          (fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
+           fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+           fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
+           fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime),
+          (instance, currentCommunicationPoint, communicationStepSize,
+           noSetFMUStatePriorToCurrentPoint, eventHandlingNeeded, terminateSimulation, earlyReturn,
+           lastSuccessfulTime)) {
     SolverStatus status;
     Simulation *sim;
     double t_end;
@@ -815,6 +877,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     status = simulation_do_step(sim, currentCommunicationPoint, t_end,
                                 own(inst)->n_intermediate_inputs ? &source : NULL, model_warning,
                                 inst);
+    if (inst->free_requested) return fmi3Error; /* (the importer freed it inside the step) */
     if (inst->mode == MODE_ERROR)
         return fail(inst, "fmi3DoStep from t = %.17g s: a call inside the intermediateUpdate "
                     "callback failed at t = %.17g s (see the error before)",
@@ -837,38 +900,49 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 
 /* ---- FMU states ---------------------------------------------------------------------------- */
 
-fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+FMI3_CALL(fmi3GetFMUState, instance,
+          (fmi3Instance instance, fmi3FMUState *FMUState),
+          (instance, FMUState)) {
     BEGIN(ALL_MODES, "fmi3GetFMUState");
     REQUIRE_POINTER(FMUState, "fmi3GetFMUState");
     return fmu_state_get(inst, FMUState, "fmi3GetFMUState");
 }
 
-fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
+FMI3_CALL(fmi3SetFMUState, instance,
+          (fmi3Instance instance, fmi3FMUState FMUState),
+          (instance, FMUState)) {
     BEGIN(ALL_MODES, "fmi3SetFMUState");
     return fmu_state_set(inst, FMUState, "fmi3SetFMUState");
 }
 
-fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+FMI3_CALL(fmi3FreeFMUState, instance,
+          (fmi3Instance instance, fmi3FMUState *FMUState),
+          (instance, FMUState)) {
     BEGIN(ALL_MODES, "fmi3FreeFMUState");
     REQUIRE_POINTER(FMUState, "fmi3FreeFMUState");
     return fmu_state_free(inst, FMUState, "fmi3FreeFMUState");
 }
 
-fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
+FMI3_CALL(fmi3SerializedFMUStateSize, instance,
+          (fmi3Instance instance, fmi3FMUState FMUState, size_t *size),
+          (instance, FMUState, size)) {
     BEGIN(ALL_MODES, "fmi3SerializedFMUStateSize");
     REQUIRE_POINTER(size, "fmi3SerializedFMUStateSize");
     return fmu_state_serialized_size(inst, FMUState, size, "fmi3SerializedFMUStateSize");
 }
 
-fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
-                                 fmi3Byte serializedState[], size_t size) {
+FMI3_CALL(fmi3SerializeFMUState, instance,
+          (fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size),
+          (instance, FMUState, serializedState, size)) {
     BEGIN(ALL_MODES, "fmi3SerializeFMUState");
     REQUIRE_POINTER(serializedState, "fmi3SerializeFMUState");
     return fmu_state_serialize(inst, FMUState, serializedState, size, "fmi3SerializeFMUState");
 }
 
-fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
-                                   size_t size, fmi3FMUState *FMUState) {
+FMI3_CALL(fmi3DeserializeFMUState, instance,
+          (fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
+           fmi3FMUState *FMUState),
+          (instance, serializedState, size, FMUState)) {
     BEGIN(ALL_MODES, "fmi3DeserializeFMUState");
     REQUIRE_POINTER(serializedState, "fmi3DeserializeFMUState");
     REQUIRE_POINTER(FMUState, "fmi3DeserializeFMUState");

@@ -1,5 +1,7 @@
 /* The FMU states of an instance, for the FMI 2.0 and 3.0 layers alike (fmu_state.h). */
+#include <math.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "fmu_state.h"
@@ -190,6 +192,51 @@ int fmu_state_serialize(Instance *inst, void *state, unsigned char *bytes, size_
     return inst->version->status_ok;
 }
 
+/* What a deserialized state's values must be, as the FMU's own calls keep them: its time, states,
+   inputs, input derivatives and solver memory finite, its tolerance positive where defined; and,
+   in a mode past initialization but the error mode (from which it cannot step), its parameters
+   as initialization demands them (check_variables). 1 when they are, else 0 with what is wrong
+   in message. */
+static int state_values_valid(const Instance *inst, int mode, const Simulation *s, char *message,
+                              size_t size) {
+    int i;
+    if (!isfinite(s->time)) {
+        snprintf(message, size, "time = %g is not finite", s->time);
+        return 0;
+    }
+    for (i = 0; i < N_STATES; i++)
+        if (!isfinite(s->x[i])) {
+            snprintf(message, size, "state %d = %g is not finite", i, s->x[i]);
+            return 0;
+        }
+#define INPUT_FINITE(name, vr, start) \
+    if (!isfinite(s->variables.name)) { \
+        snprintf(message, size, "input " #name " = %g is not finite", s->variables.name); \
+        return 0; \
+    }
+    MODEL_INPUTS(INPUT_FINITE)
+    for (i = 0; i < N_INPUTS; i++)
+        if (!isfinite(s->input_derivatives[i])) {
+            snprintf(message, size, "input derivative %d = %g is not finite", i,
+                     s->input_derivatives[i]);
+            return 0;
+        }
+    if (s->tolerance_defined && !(s->tolerance > 0.0 && isfinite(s->tolerance))) {
+        snprintf(message, size, "tolerance = %g is not positive and finite", s->tolerance);
+        return 0;
+    }
+    if (!(isfinite(s->solver.h) && s->solver.h >= 0.0 && isfinite(s->solver.error_previous)
+          && s->solver.error_previous > 0.0)) {
+        snprintf(message, size, "the solver's step size %g or error %g is out of range",
+                 s->solver.h, s->solver.error_previous);
+        return 0;
+    }
+    if (mode == inst->version->mode_instantiated || mode == inst->version->mode_initialization
+        || mode == inst->version->mode_error)
+        return 1; /* (initialization checks the parameters) */
+    return check_variables(&s->variables, message, size);
+}
+
 int fmu_state_deserialize(Instance *inst, const unsigned char *bytes, size_t size, void **state,
                           const char *function) {
     const InstanceVersion *version = inst->version;
@@ -198,6 +245,7 @@ int fmu_state_deserialize(Instance *inst, const unsigned char *bytes, size_t siz
     uint32_t format = 0, total = 0;
     uint64_t hash = 0, checksum;
     int mode = 0;
+    char problem[256];
     Simulation sim;
     size_t layer_values_position, i;
     StoredState *stored;
@@ -230,6 +278,8 @@ int fmu_state_deserialize(Instance *inst, const unsigned char *bytes, size_t siz
         || (mode & (mode - 1)))
         return fail(inst, "%s: invalid state-machine state %d for %s", function, mode,
                     inst->model_exchange ? "model exchange" : "co-simulation");
+    if (!state_values_valid(inst, mode, &sim, problem, sizeof problem))
+        return fail(inst, "%s: the serialized state's %s", function, problem);
     stored = state_for_writing(inst, state, function);
     if (!stored) return version->status_error;
     stored->mode = mode;

@@ -32,10 +32,31 @@ Instance *instance_new(const InstanceVersion *version, size_t instance_size,
     return inst;
 }
 
-void instance_free(Instance *inst) {
+static void instance_free(Instance *inst) {
+    /* (a call or free by the memory callbacks below is refused or only marked) */
+    inst->free_requested = 1;
+    inst->active_calls++;
     fmu_states_free(inst);
     inst->release(inst->name);
     inst->release(inst);
+}
+
+void instance_request_free(void *handle) {
+    Instance *inst = (Instance *)handle;
+    if (!inst) return;
+    if (inst->active_calls > 0) inst->free_requested = 1;
+    else instance_free(inst);
+}
+
+void *instance_enter(void *handle) {
+    if (handle) ((Instance *)handle)->active_calls++;
+    return handle;
+}
+
+int instance_leave(void *handle, int status) {
+    Instance *inst = (Instance *)handle;
+    if (inst && --inst->active_calls == 0 && inst->free_requested) instance_free(inst);
+    return status;
 }
 
 void instance_reset(Instance *inst) {
@@ -57,7 +78,8 @@ static int category_enabled(const Instance *inst, LogCategory category) {
 static void log_va(Instance *inst, LogCategory category, int status, const char *format,
                    va_list args) {
     char message[INSTANCE_MESSAGE_SIZE];
-    if (!category_enabled(inst, category)) return;
+    /* (once the importer freed the instance from a callback, its logger is called no more) */
+    if (inst->free_requested || !category_enabled(inst, category)) return;
     vsnprintf(message, sizeof message, format, args);
     inst->version->deliver(inst, status, category_names[category], message);
 }
@@ -130,7 +152,7 @@ int instance_switch_categories(Instance *inst, size_t n, const char *const names
 
 Instance *instance_begin(void *handle, int allowed_modes, const char *function) {
     Instance *inst = (Instance *)handle;
-    if (!inst) return NULL;
+    if (!inst || inst->free_requested) return NULL; /* (freed from a callback: refused) */
     inst->warned = 0;
     if (!(inst->mode & allowed_modes)) {
         fail(inst, "%s: not allowed in state %s", function, inst->version->mode_name(inst->mode));

@@ -38,7 +38,7 @@ typedef struct {
     void (*deliver)(Instance *inst, int status, const char *category, const char *message);
     const char *(*mode_name)(int mode);
     int status_ok, status_warning, status_discard, status_error;
-    int mode_instantiated, mode_error;
+    int mode_instantiated, mode_initialization, mode_error;
     int model_exchange_modes, co_simulation_modes; /* the modes an FMU state may hold */
     int log_all_enables_every_category; /* FMI 2.0's layer: logAll switches on all the others */
     const char *state_argument;         /* the API's name of an FMU state argument, for messages */
@@ -60,6 +60,12 @@ struct Instance {
     int logging_on;
     int category_on[N_CATEGORIES];
     int warned;          /* a warning was logged during the current call */
+    /* The FMI calls on the instance now running (instance_enter): more than one when one of the
+       FMU's callbacks (the logger, the memory functions, FMI 3.0's intermediate update) called
+       the FMU again. A free asked for while one runs (from a callback: an instance is used by
+       one thread at a time) waits until the outermost call returns (instance_request_free). */
+    int active_calls;
+    int free_requested;
     StoredState *states; /* this instance's live FMU states */
     /* What an FMU state holds, values only: the mode, the simulation and the layer's own values
        (n_layer_values doubles in the layer's struct, at layer_values). */
@@ -76,8 +82,19 @@ Instance *instance_new(const InstanceVersion *version, size_t instance_size,
                        void *(*allocate)(size_t, size_t), void (*release)(void *),
                        const char *name, int model_exchange, int has_logger, int logging_on);
 
-/* Frees the instance with its name and the FMU states the importer did not free. */
-void instance_free(Instance *inst);
+/* fmi2FreeInstance, fmi3FreeInstance (handle NULL: nothing): frees the instance with its name and
+   the FMU states the importer did not free; inside one of its calls (from a callback) only marks
+   it, and the outermost call frees it as it returns, so that no code touches freed memory. */
+void instance_request_free(void *handle);
+
+/* At the start of every FMI call on an instance (handle, NULL for none): counts the call; returns
+   handle. */
+void *instance_enter(void *handle);
+
+/* At the end of that call (handle: what instance_enter returned), with the call's status: frees
+   the instance when a free was asked for inside it and this is the outermost call; returns
+   status. */
+int instance_leave(void *handle, int status);
 
 /* Back to mode_instantiated with default variables (the layer's values 0). */
 void instance_reset(Instance *inst);
@@ -106,7 +123,8 @@ int instance_switch_categories(Instance *inst, size_t n, const char *const names
 /* ---- a call's checks ------------------------------------------------------------------------ */
 
 /* The instance behind handle if the call is allowed in its current mode (else NULL, error
-   logged), its warned flag cleared. */
+   logged), its warned flag cleared; NULL without a message once the importer freed it from a
+   callback (instance_request_free). */
 Instance *instance_begin(void *handle, int allowed_modes, const char *function);
 
 /* instance_begin for the calls of the model exchange interface only */

@@ -53,7 +53,7 @@ const char *variable_name(unsigned int vr);  /* "?" for an unknown value referen
 int output_index(unsigned int vr);           /* index into model_outputs' array, -1 if none */
 int derivative_index(unsigned int vr);       /* the state whose derivative vr is, -1 if none */
 int input_index(unsigned int vr);            /* INPUT_<name> of an input, -1 if none */
-double *settable_value(ModelVariables *v, unsigned int vr);  /* input or Real parameter, else NULL */
+double *settable_value(ModelVariables *v, unsigned int vr); /* input or Real parameter, else NULL */
 int *settable_discrete(ModelVariables *v, unsigned int vr);  /* a discrete parameter, else NULL */
 void set_default_variables(ModelVariables *v);
 

@@ -1,9 +1,11 @@
 """canGetAndSetFMUstate and canSerializeFMUstate: restoring gives bit-identical results, also in
-another process; foreign, truncated and corrupted buffers are rejected with fmi2Error."""
+another process; foreign, truncated and corrupted buffers are rejected with fmi2Error, and so is a
+crafted one (its checksum recomputed) with a parameter initialization refuses."""
 from __future__ import annotations
 
 import json
 import math
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -105,6 +107,43 @@ def test_foreign_truncated_and_corrupted_buffers_are_rejected():
     corrupted = bytearray(blob)
     corrupted[len(blob) // 2] ^= 0x01
     assert "checksum" in _rejected(bytes(corrupted))
+
+
+def _fnv1a(data: bytes) -> int:
+    """The checksum fmu_state.c ends a serialized state with (FNV-1a, 64 bits)."""
+    value = 14695981039346656037
+    for byte in data:
+        value = ((value ^ byte) * 1099511628211) % 2 ** 64
+    return value
+
+
+def _crafted(blob: bytes, before: float, after: float) -> bytes:
+    """The state with the double ``before`` (once in it) replaced and its checksum recomputed."""
+    old, new = struct.pack("=d", before), struct.pack("=d", after)
+    assert blob[:-8].count(old) == 1
+    body = blob[:-8].replace(old, new)
+    return body + struct.pack("=Q", _fnv1a(body))
+
+
+@pytest.mark.parametrize("mass, refused", [(-1.0, "parameter m = -1 must be positive"),
+                                           (52.0, None)])
+def test_a_crafted_state_gets_the_checks_of_initialization(mass, refused):
+    """A serialized state whose checksum is recomputed after m was changed passes the checksum,
+    and then the parameter checks of initialization: m = -1 is refused, m = 52 restored."""
+    marked = 51.234567891
+    plant = Plant().start({"m": marked})
+    _continue(plant, 0, 5)
+    state = plant.fmu.getFMUstate()
+    blob = _crafted(bytes(plant.fmu.serializeFMUstate(state)), marked, mass)
+    plant.fmu.freeFMUstate(state)
+    plant.free()
+    if refused:
+        assert _rejected(blob) == f"fmi2DeSerializeFMUstate: the serialized state's {refused}"
+    else:
+        plant = Plant().start()
+        plant.fmu.setFMUstate(plant.fmu.deSerializeFMUstate(blob))
+        assert plant.get("m") == [mass]
+        plant.free()
 
 
 def test_a_state_taken_before_initialization_restores_that_mode():
