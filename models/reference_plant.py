@@ -16,7 +16,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hydrocyl.models.parameters import (check_parameters, default_parameters, output_names,
+from hydrocyl.models.parameters import (FRICTION_MODELS, PLANT, check_parameters,
+                                       default_parameters, output_names, parameter_value,
                                        state_scales)
 
 # The reference's own integration tolerances (not the FMU's rtol/atol parameters, which it
@@ -78,10 +79,19 @@ def _sign(x: float) -> float:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
-# friction_model codes (plant.toml): LuGre eqs. 12-13, static Stribeck curve, Karnopp stick.
-LUGRE, STRIBECK, KARNOPP = 0, 1, 2
+# the values of the Enumeration friction_model (plant.toml's items): LuGre eqs. 12-13, static
+# Stribeck curve, Karnopp stick
+_FRICTION_VALUES = {name: value for value, name in FRICTION_MODELS.items()}
+LUGRE, STRIBECK, KARNOPP = (_FRICTION_VALUES[name] for name in ("LuGre", "Stribeck", "Karnopp"))
 # Karnopp's mode while the piston sticks, in place of the slip direction +-1.
 STUCK = 0.0
+
+
+def _held(name: str, value):
+    """A parameter's value as the plant holds it: a discrete one's (an Enumeration's item value,
+    from its name or value), a Real's as a float."""
+    held = parameter_value(name, value)
+    return held if PLANT.parameter(name).discrete else float(held)
 
 
 class ReferencePlant:
@@ -94,14 +104,14 @@ class ReferencePlant:
     v are located as solve_ivp events and the integration restarts there, so no discontinuity
     falls inside a step.
 
-    ``parameters`` overrides the defaults of ``plant.toml`` by FMI name; unknown names and values
-    that violate the table's checks raise ValueError. The FMU's solver parameters ``rtol`` and
+    ``parameters`` overrides the defaults of ``plant.toml`` by FMI name (an Enumeration by item
+    name or value); unknown names and values that violate the table's checks raise ValueError. The FMU's solver parameters ``rtol`` and
     ``atol`` and its ``solver`` are accepted (same names) but do not affect the reference, whose own tolerances are
     the arguments of :meth:`simulate`.
     """
 
     def __init__(self, parameters: Mapping[str, float] | None = None):
-        overrides = {name: float(value) for name, value in (parameters or {}).items()}
+        overrides = {name: _held(name, value) for name, value in (parameters or {}).items()}
         check_parameters(overrides)
         self.parameters = default_parameters() | overrides
         p = self.parameters

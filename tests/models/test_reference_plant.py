@@ -20,6 +20,11 @@ def test_overrides_are_checked_by_name_and_value():
         ReferencePlant({"mass": 60.0})
     with pytest.raises(ValueError, match="m = -1"):
         ReferencePlant({"m": -1.0})
+    # the Enumeration friction_model by item name or value, as the FMU holds it
+    assert ReferencePlant({"friction_model": "Karnopp"}).parameters["friction_model"] == 2
+    assert ReferencePlant({"friction_model": 1.0}).parameters["friction_model"] == 1
+    with pytest.raises(ValueError, match="friction_model must be one of LuGre"):
+        ReferencePlant({"friction_model": "Coulomb"})
 
 
 def test_simulate_rejects_mismatched_inputs():
