@@ -228,10 +228,12 @@ point_offsets = st.sampled_from(("match", "match", "match", "rounding", "ahead",
 category_lists = st.lists(st.sampled_from(CATEGORIES + ("logFoo", "", "%s%s%s%n", "100%", None)),
                           max_size=4)
 start_parameters = st.dictionaries(settable_names, st.floats(0.8, 1.25), max_size=3)
-# the discrete parameters a normal start sets, mostly to values they take (every friction model
-# and solver), so that the runs visit them
-start_discrete = st.dictionaries(st.sampled_from(sorted(DISCRETE)), st.sampled_from((0, 1, 1, 2)),
-                                 max_size=2)
+# the discrete parameters a normal start sets: one, now and then, to a value it takes (every
+# friction model and solver), so that the runs visit them and still reach the deeper states
+START_CHOICES = [(name, value) for name, v in DISCRETE.items()
+                 for value in ([value for _, value in v.items] if v.type == "Enumeration"
+                               else [0, 1] if v.type == "Boolean" else [v.start])]
+start_discrete = st.lists(st.sampled_from(START_CHOICES), max_size=1).map(dict)
 step_counts = st.integers(1, 20)
 valve_signals = st.floats(-1.0, 1.0)
 forces = st.sampled_from((0.0, 0.0, 500.0, -2e4, 1e12, 1e300))   # N
