@@ -99,9 +99,10 @@ def test_derived_structure_finds_the_dependencies_of_every_branch(tmp_path):
     assert "U" not in structure.outputs["a"] and structure.direct_feedthrough("jerk") == ("U", "F_d")
     assert structure.derivatives["y"] == ("v",)
     assert not {"rtol", "atol"} & set(structure.initial("jerk"))
-    # friction reads neither pressure nor valve
+    # friction reads neither pressure nor valve; the probe visits every friction model (the
+    # Enumeration friction_model), the static Stribeck's v_reg among them
     assert set(structure.outputs["F_f"]) == {"v", "z", "sigma_0", "sigma_1", "F_C", "F_S", "F_v",
-                                             "v_s"}
+                                             "v_s", "friction_model", "v_reg"}
 
 
 def test_a_model_change_changes_the_derived_structure(tmp_path):
