@@ -13,28 +13,34 @@ import pytest
 from hydrocyl.models.parameters import plant_variables
 from hydrocyl.fmu import build as builder
 from hydrocyl.fmu.header import SOLVER_PARAMETERS, header_is_current
-from hydrocyl.fmu.model import GENERIC_HEADER_FILES, PLANT_MODEL, PROBE_SOURCE, FmuModel
+from hydrocyl.fmu.model import (CONTROLLER_MODEL, GENERIC_HEADER_FILES, PLANT_MODEL, PROBE_SOURCE,
+                                SCENARIO_SIGNALS_MODEL, FmuModel)
 from hydrocyl.fmu.structure import derive_model_structure
-from hydrocyl.paths import FMU_SOURCES, GENERIC_SOURCES, PLANT_IDENTIFIER, PLANT_SOURCES
+from hydrocyl.paths import (CONTROLLER_IDENTIFIER, FMU_SOURCES, GENERIC_SOURCES, PLANT_IDENTIFIER,
+                            PLANT_SOURCES, SCENARIO_SIGNALS_IDENTIFIER)
 from support import Plant, fmu_path
 
 GENERIC_FILES = sorted(path.name for path in GENERIC_SOURCES.iterdir())
 
 
-def test_committed_header_is_current():
-    assert header_is_current(PLANT_MODEL), (
-        f"{PLANT_MODEL.committed_header} is not what models/plant.toml gives: run "
-        "`.venv/bin/hydrocyl build-fmu --write-header` and commit it")
+@pytest.mark.parametrize("model", [PLANT_MODEL, CONTROLLER_MODEL, SCENARIO_SIGNALS_MODEL],
+                         ids=lambda m: m.identifier)
+def test_committed_header_is_current(model):
+    assert header_is_current(model), (
+        f"{model.committed_header} is not what {model.table.path.name} gives: run "
+        "`.venv/bin/hydrocyl build-fmu --write-header` (with the model's --model and --table) "
+        "and commit it")
 
 
 def test_fmu_src_holds_the_generic_layer_and_one_folder_per_model():
     assert sorted(p.name for p in FMU_SOURCES.iterdir() if p.is_dir() and p.name != "build") == \
-        sorted(["generic", PLANT_IDENTIFIER])
+        sorted(["generic", PLANT_IDENTIFIER, CONTROLLER_IDENTIFIER, SCENARIO_SIGNALS_IDENTIFIER])
     # every file is the generic layer's or the model's, and each FMU version takes all of them
     # but the other version's API and the build's dependency probe
-    assert set(PLANT_MODEL.source_files(2) + PLANT_MODEL.source_files(3)
-               + PLANT_MODEL.header_files()) | {PROBE_SOURCE} == \
-        set(GENERIC_FILES) | {"model.c", "model.h"}
+    for model in (PLANT_MODEL, CONTROLLER_MODEL, SCENARIO_SIGNALS_MODEL):
+        assert set(model.source_files(2) + model.source_files(3)
+                   + model.header_files()) | {PROBE_SOURCE} == \
+            set(GENERIC_FILES) | {"model.c", "model.h"}
     assert set(GENERIC_HEADER_FILES) <= set(GENERIC_FILES)
 
 
@@ -99,8 +105,8 @@ def test_derived_structure_finds_the_dependencies_of_every_branch(tmp_path):
     assert "U" not in structure.outputs["a"] and structure.direct_feedthrough("jerk") == ("U", "F_d")
     assert structure.derivatives["y"] == ("v",)
     assert not {"rtol", "atol"} & set(structure.initial("jerk"))
-    # friction reads neither pressure nor valve; the probe visits every friction model (the
-    # Enumeration friction_model), the static Stribeck's v_reg among them
+    # friction reads neither pressure nor valve; the probe visits every friction model's branch,
+    # so the choice itself and the static models' regularisation velocity are found too
     assert set(structure.outputs["F_f"]) == {"v", "z", "sigma_0", "sigma_1", "F_C", "F_S", "F_v",
                                              "v_s", "friction_model", "v_reg"}
 
