@@ -21,9 +21,12 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
                        fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
                        free)
 
+from hydrocyl.cosim.plant import set_parameters
 from hydrocyl.fmu.build import build_fmu
 from hydrocyl.models.parameters import output_names
-from hydrocyl.paths import DEFAULT_FMU, PLANT_IDENTIFIER
+from hydrocyl.fmu.model import CONTROLLER_MODEL, SCENARIO_SIGNALS_MODEL
+from hydrocyl.paths import (CONTROLLER_IDENTIFIER, DEFAULT_FMU, PLANT_IDENTIFIER,
+                            SCENARIO_SIGNALS_IDENTIFIER, built_fmu)
 
 OUTPUTS = output_names()
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
@@ -55,6 +58,23 @@ def fmu_path() -> Path:
     """The FMU as `hydrocyl build-fmu` builds it (skipped when up to date)."""
     build_fmu(DEFAULT_FMU)
     return DEFAULT_FMU
+
+
+@cache
+def controller_fmu_path() -> Path:
+    """The controller FMU as `hydrocyl build-fmu --model fmu_src/AdaptiveController` builds it
+    (skipped when up to date), once per process."""
+    path = built_fmu(2, CONTROLLER_IDENTIFIER)
+    build_fmu(path, model=CONTROLLER_MODEL)
+    return path
+
+
+@cache
+def scenario_signals_fmu_path() -> Path:
+    """The scenario-signals FMU (the nominal trajectory and the disturbance), built likewise."""
+    path = built_fmu(2, SCENARIO_SIGNALS_IDENTIFIER)
+    build_fmu(path, model=SCENARIO_SIGNALS_MODEL)
+    return path
 
 
 @cache
@@ -105,8 +125,8 @@ class Plant:
         return self
 
     def set(self, **values: float) -> None:
-        if values:
-            self.fmu.setReal([self.vr[name] for name in values], list(values.values()))
+        """Set variables by their FMI types (an Enumeration by item name or value)."""
+        set_parameters(self.fmu, {v.name: v for v in model_description().modelVariables}, values)
 
     def get(self, *names: str) -> list[float]:
         return self.fmu.getReal([self.vr[name] for name in names or OUTPUTS])

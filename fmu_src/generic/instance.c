@@ -32,10 +32,31 @@ Instance *instance_new(const InstanceVersion *version, size_t instance_size,
     return inst;
 }
 
-void instance_free(Instance *inst) {
+static void instance_free(Instance *inst) {
+    /* (a call or free by the memory callbacks below is refused or only marked) */
+    inst->free_requested = 1;
+    inst->active_calls++;
     fmu_states_free(inst);
     inst->release(inst->name);
     inst->release(inst);
+}
+
+void instance_request_free(void *handle) {
+    Instance *inst = (Instance *)handle;
+    if (!inst) return;
+    if (inst->active_calls > 0) inst->free_requested = 1;
+    else instance_free(inst);
+}
+
+void *instance_enter(void *handle) {
+    if (handle) ((Instance *)handle)->active_calls++;
+    return handle;
+}
+
+int instance_leave(void *handle, int status) {
+    Instance *inst = (Instance *)handle;
+    if (inst && --inst->active_calls == 0 && inst->free_requested) instance_free(inst);
+    return status;
 }
 
 void instance_reset(Instance *inst) {
@@ -57,7 +78,8 @@ static int category_enabled(const Instance *inst, LogCategory category) {
 static void log_va(Instance *inst, LogCategory category, int status, const char *format,
                    va_list args) {
     char message[INSTANCE_MESSAGE_SIZE];
-    if (!category_enabled(inst, category)) return;
+    /* (once the importer freed the instance from a callback, its logger is called no more) */
+    if (inst->free_requested || !category_enabled(inst, category)) return;
     vsnprintf(message, sizeof message, format, args);
     inst->version->deliver(inst, status, category_names[category], message);
 }
@@ -130,7 +152,7 @@ int instance_switch_categories(Instance *inst, size_t n, const char *const names
 
 Instance *instance_begin(void *handle, int allowed_modes, const char *function) {
     Instance *inst = (Instance *)handle;
-    if (!inst) return NULL;
+    if (!inst || inst->free_requested) return NULL; /* (freed from a callback: refused) */
     inst->warned = 0;
     if (!(inst->mode & allowed_modes)) {
         fail(inst, "%s: not allowed in state %s", function, inst->version->mode_name(inst->mode));
@@ -147,6 +169,35 @@ Instance *instance_begin_model_exchange(void *handle, int allowed_modes, const c
         return NULL;
     }
     return inst;
+}
+
+int instance_has_type(Instance *inst, unsigned int vr, int types, const char *function) {
+    const VariableType type = variable_type(vr);
+    if (variable_kind(vr) == KIND_UNKNOWN) {
+        fail(inst, "%s: unknown value reference %u", function, vr);
+        return 0;
+    }
+    if (types & TYPE_MASK(type)) return 1;
+    if (type == TYPE_REAL)
+        fail(inst, "%s: %s is a %s variable: use %s", function, variable_name(vr),
+             inst->version->type_names[type], inst->version->type_functions[type]);
+    else
+        fail(inst, "%s: %s is a%s %s variable: use %s (its values: %s)", function,
+             variable_name(vr), type == TYPE_INTEGER || type == TYPE_ENUMERATION ? "n" : "",
+             inst->version->type_names[type], inst->version->type_functions[type],
+             variable_allowed(vr));
+    return 0;
+}
+
+int instance_check_discrete_set(Instance *inst, unsigned int vr, long long value,
+                                int allowed_modes, const char *before, const char *function) {
+    if (!(inst->mode & allowed_modes))
+        return fail(inst, "%s: parameter %s has variability fixed and can only be set before %s",
+                    function, variable_name(vr), before);
+    if (value < -2147483647LL - 1 || value > 2147483647LL || !variable_allows(vr, (int)value))
+        return fail(inst, "%s: %s = %lld must be %s", function, variable_name(vr), value,
+                    variable_allowed(vr));
+    return inst->version->status_ok;
 }
 
 int instance_setup_experiment(Instance *inst, int tolerance_defined, double tolerance,

@@ -38,12 +38,14 @@ typedef struct {
     void (*deliver)(Instance *inst, int status, const char *category, const char *message);
     const char *(*mode_name)(int mode);
     int status_ok, status_warning, status_discard, status_error;
-    int mode_instantiated, mode_error;
+    int mode_instantiated, mode_initialization, mode_error;
     int model_exchange_modes, co_simulation_modes; /* the modes an FMU state may hold */
     int log_all_enables_every_category; /* FMI 2.0's layer: logAll switches on all the others */
     const char *state_argument;         /* the API's name of an FMU state argument, for messages */
     char serial_magic[SERIAL_MAGIC_SIZE]; /* the first bytes of a serialized FMU state */
     const char *foreign_state_note;     /* why a state is not this FMU's: what it names */
+    const char *type_names[N_TYPES];     /* the version's name of each VariableType */
+    const char *type_functions[N_TYPES]; /* the functions that get and set each, for messages */
 } InstanceVersion;
 
 /* The instance part that the layers share; each layer's own instance struct begins with it, so
@@ -58,6 +60,12 @@ struct Instance {
     int logging_on;
     int category_on[N_CATEGORIES];
     int warned;          /* a warning was logged during the current call */
+    /* The FMI calls on the instance now running (instance_enter): more than one when one of the
+       FMU's callbacks (the logger, the memory functions, FMI 3.0's intermediate update) called
+       the FMU again. A free asked for while one runs (from a callback: an instance is used by
+       one thread at a time) waits until the outermost call returns (instance_request_free). */
+    int active_calls;
+    int free_requested;
     StoredState *states; /* this instance's live FMU states */
     /* What an FMU state holds, values only: the mode, the simulation and the layer's own values
        (n_layer_values doubles in the layer's struct, at layer_values). */
@@ -74,8 +82,19 @@ Instance *instance_new(const InstanceVersion *version, size_t instance_size,
                        void *(*allocate)(size_t, size_t), void (*release)(void *),
                        const char *name, int model_exchange, int has_logger, int logging_on);
 
-/* Frees the instance with its name and the FMU states the importer did not free. */
-void instance_free(Instance *inst);
+/* fmi2FreeInstance, fmi3FreeInstance (handle NULL: nothing): frees the instance with its name and
+   the FMU states the importer did not free; inside one of its calls (from a callback) only marks
+   it, and the outermost call frees it as it returns, so that no code touches freed memory. */
+void instance_request_free(void *handle);
+
+/* At the start of every FMI call on an instance (handle, NULL for none): counts the call; returns
+   handle. */
+void *instance_enter(void *handle);
+
+/* At the end of that call (handle: what instance_enter returned), with the call's status: frees
+   the instance when a free was asked for inside it and this is the outermost call; returns
+   status. */
+int instance_leave(void *handle, int status);
 
 /* Back to mode_instantiated with default variables (the layer's values 0). */
 void instance_reset(Instance *inst);
@@ -104,7 +123,8 @@ int instance_switch_categories(Instance *inst, size_t n, const char *const names
 /* ---- a call's checks ------------------------------------------------------------------------ */
 
 /* The instance behind handle if the call is allowed in its current mode (else NULL, error
-   logged), its warned flag cleared. */
+   logged), its warned flag cleared; NULL without a message once the importer freed it from a
+   callback (instance_request_free). */
 Instance *instance_begin(void *handle, int allowed_modes, const char *function);
 
 /* instance_begin for the calls of the model exchange interface only */
@@ -121,6 +141,21 @@ Instance *instance_begin_model_exchange(void *handle, int allowed_modes, const c
         return fail(inst, "%s: %lu values asked for, the model has %lu", function, \
                     (unsigned long)(n), (unsigned long)(expected)); \
     if ((n) > 0) REQUIRE_POINTER(pointer, function)
+
+/* The types of a get or set function's values, a mask of bits 1 << VariableType (FMI 2.0's
+   fmi2GetInteger: Integer and Enumeration). */
+#define TYPE_MASK(type) (1 << (type))
+
+/* 1 when vr is a variable of one of the types in the mask `types`; else 0 after failing (unknown
+   value reference, or a variable of another type: the message names its type, the functions
+   for it and what a discrete parameter may be). */
+int instance_has_type(Instance *inst, unsigned int vr, int types, const char *function);
+
+/* The checks of setting the discrete parameter vr to value (its type checked): status_ok, or a
+   failure when not in a mode of allowed_modes (named by the call before which it may be set) or
+   when value is none it may take. */
+int instance_check_discrete_set(Instance *inst, unsigned int vr, long long value,
+                                int allowed_modes, const char *before, const char *function);
 
 /* The checks of the experiment's times and tolerance (fmi2SetupExperiment,
    fmi3EnterInitializationMode), which then set the simulation's; status_ok or a failure. */

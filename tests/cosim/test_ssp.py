@@ -1,0 +1,133 @@
+"""The closed loop as an SSP 1.0 file (hydrocyl export-ssp, hydrocyl.cosim.ssp): valid against
+the SSP schema, holding the three FMUs, their connections, the scenario's parameters and the
+experiment; run by libcosim as `hydrocyl run --control-delay 1` runs (Fig. 1, whose disturbance
+is constant: docs/controller-fmu.md#third-party-masters), and by fmpy with its own start."""
+from __future__ import annotations
+
+import math
+import zipfile
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.ssp.ssd import read_ssd
+
+from hydrocyl import cli
+from hydrocyl.cosim.controller_fmu import controller_parameters
+from hydrocyl.cosim.plant import run_cosimulation
+from hydrocyl.cosim.scenario import load_scenario
+from hydrocyl.cosim.ssp import (bound_value, export_ssp, scenario_signals_parameters,
+                                system_parameters)
+from hydrocyl.studies.ssp_runs import python_run, run_fmpy, run_libcosim
+from support import controller_fmu_path, fmu_path, scenario_signals_fmu_path
+
+DURATION = 0.5
+# libcosim counts integer nanoseconds: the plant's steps end at times that differ from k delta
+# in the last bit, which leaves the position different by rounding (at most 1.3e-15 m measured
+# on Fig. 1 at full length in the modes none and fixed)
+ROUNDING = 1e-12
+
+
+@pytest.fixture(scope="module")
+def fmus():
+    return {"plant_fmu": fmu_path(), "controller_fmu": controller_fmu_path(),
+            "scenario_fmu": scenario_signals_fmu_path()}
+
+
+def exported(tmp_path, fmus, name, mode, noise="none"):
+    scenario = load_scenario(name, {"duration": DURATION}).with_mode(mode).with_noise_case(noise)
+    return scenario, export_ssp(scenario, noise != "none", tmp_path / f"{name}.ssp", **fmus)
+
+
+def test_the_ssd_is_ssp_1_0_with_the_loop_the_parameters_and_the_experiment(tmp_path, fmus):
+    scenario, ssp = exported(tmp_path, fmus, "fig2", "varying", "accelerometer")
+    ssd = read_ssd(str(ssp), validate=True)  # against the SSP 1.0 schema
+    components = {c.name: c for c in ssd.system.elements}
+    assert set(components) == {"plant", "controller", "scenario"}
+    assert "y" in {c.name for c in components["plant"].connectors if c.kind == "output"}
+    assert "y_nom" in {c.name for c in components["scenario"].connectors if c.kind == "output"}
+    bound = {name: {p.name: (p.type, p.value) for b in c.parameterBindings
+                    for values in b.parameterValues for p in values.parameters}
+             for name, c in components.items()}
+    identifiers = {"plant": fmus["plant_fmu"], "controller": fmus["controller_fmu"],
+                   "scenario": fmus["scenario_fmu"]}
+    for name, parameters in system_parameters(scenario, True).items():
+        variables = {v.name: v for v in
+                     fmpy.read_model_description(str(identifiers[name])).modelVariables}
+        assert {parameter: (f"ssv:{kind}", text) for parameter, (kind, text)
+                in bound[name].items()} == {parameter: bound_value(variables[parameter], value)
+                                            for parameter, value in parameters.items()}
+    assert set(bound["controller"]) == set(controller_parameters(scenario, True))
+    assert bound["controller"]["acceleration_std"] == ("Real", "0.02")
+    assert bound["controller"]["noise_seed"] == ("Real", "2.0")
+    assert bound["controller"]["mode"] == ("Integer", "2")  # the Enumeration's item value
+    assert bound["scenario"]["trajectory"] == ("Integer", "0")
+    connections = {(c.startElement, c.startConnector, c.endElement, c.endConnector)
+                   for c in ssd.system.connections}
+    assert ("controller", "U", "plant", "U") in connections
+    assert ("scenario", "F_d", "plant", "F_d") in connections
+    with zipfile.ZipFile(ssp) as archive:
+        assert {"resources/HydraulicCylinderLuGre.fmu", "resources/AdaptiveController.fmu",
+                "resources/ScenarioSignals.fmu"} <= set(archive.namelist())
+        text = archive.read("SystemStructure.ssd").decode()
+    assert f'stopTime="{DURATION}"' in text and 'baseStepSize="0.001"' in text
+
+
+@pytest.mark.parametrize("mode, noise", [("none", "none"), ("fixed", "none"),
+                                         ("fixed", "accelerometer")])
+def test_libcosim_runs_it_as_hydrocyl_run_with_a_delay_of_one_period(tmp_path, fmus, mode, noise):
+    scenario, ssp = exported(tmp_path, fmus, "fig1", mode, noise)
+    master = run_libcosim(ssp, DURATION, scenario.controller.delta)
+    delayed = python_run(scenario, noise != "none", control_delay=1)
+    assert len(master.error) == len(delayed.error) == round(DURATION / 1e-3)
+    assert np.max(np.abs(master.error - delayed.error)) <= ROUNDING
+    undelayed = python_run(scenario, noise != "none", control_delay=0)
+    assert abs(master.rms() - undelayed.rms()) > 1e3 * ROUNDING  # the delay is visible
+
+
+def test_fmpy_runs_it_from_connectors_at_zero(tmp_path, fmus):
+    """fmpy's simulate_ssp starts every connector at 0: its first step is the plant's open-loop
+    step with U = 0 and F_d = 0 (then it is a Jacobi loop); its clock adds up the steps."""
+    scenario, ssp = exported(tmp_path, fmus, "fig1", "fixed")
+    master = run_fmpy(ssp, DURATION, scenario.controller.delta)
+    time, steps = 0.0, 0
+    while time < DURATION:  # fmpy's clock: the step added up (3 s take 3001 steps of 1 ms)
+        time, steps = time + scenario.controller.delta, steps + 1
+    assert len(master.error) == steps
+    first = run_cosimulation(fmus["plant_fmu"], scenario.plant_overrides(), 1e-3, [0.0], [0.0],
+                             hold="zero")["y"][0]
+    y_nom = scenario.trajectory.evaluate(1e-3)[0]
+    assert master.error[0] == first - y_nom
+    assert np.isfinite(master.error).all() and master.rms() < 1e-3
+
+
+def test_export_ssp_refuses_bad_input_before_writing(tmp_path, capsys):
+    assert cli.main(["export-ssp", "fig1", "--out", str(tmp_path / "loop.zip")]) == 2
+    assert "ends in .ssp" in capsys.readouterr().err
+    assert cli.main(["export-ssp", "fig1", "--set", "controller.control_delay=1",
+                     "--out", str(tmp_path / "loop.ssp")]) == 2
+    assert "the master decides the delay" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+    assert cli.main(["validate-controller", "--scenario", "fig1", "nosuch"]) == 2
+    captured = capsys.readouterr()
+    assert "no scenario file 'nosuch'" in captured.err and captured.out == ""
+
+
+@pytest.mark.parametrize("name", ["fig2", "fig3"])  # asymptotic and periodic, periodic F_d
+def test_the_scenario_fmu_gives_the_nominal_trajectory_and_disturbance_bit_for_bit(fmus, name):
+    """as the Python trajectory and disturbance compute them with libm, one time at a time (the
+    master loop's numpy arrays are the same where numpy's exp, sin and cos are libm's)"""
+    scenario = load_scenario(name, {"duration": DURATION})
+    variables = {v.name: v for v in
+                 fmpy.read_model_description(str(fmus["scenario_fmu"])).modelVariables}
+    start = {}
+    for name, value in scenario_signals_parameters(scenario).items():
+        kind, text = bound_value(variables[name], value)  # (the Enumeration by its item's value)
+        start[name] = int(text) if kind == "ssv:Integer" else float(text)
+    rows = fmpy.simulate_fmu(str(fmus["scenario_fmu"]), stop_time=DURATION, output_interval=1e-3,
+                             start_values=start)
+    d = scenario.disturbance
+    for k, row in enumerate(rows):
+        t = k * 1e-3
+        assert tuple(row)[1:5] == scenario.trajectory.evaluate(t), t
+        assert row["F_d"] == d.constant + d.amplitude * math.sin(2 * math.pi * d.frequency * t + d.phase)
