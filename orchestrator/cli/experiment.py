@@ -7,6 +7,7 @@ from pathlib import Path
 from hydrocyl.cli.identify import assignments
 from hydrocyl.cli.sweep import option
 from hydrocyl.errors import UserError
+from hydrocyl.models import ranges
 from hydrocyl.models.parameters import check_parameters, default_parameters
 from hydrocyl.paths import DEFAULT_FMU
 from hydrocyl.studies.identification.design import (EXAMPLE_CYLINDER, PROGRAMME_DURATION,
@@ -47,7 +48,8 @@ def main(args) -> int:
     for name, value in settings.items():
         if name not in default_parameters():
             raise UserError(f"--set {name}: no plant parameter {name!r}")
-        option(f"plant.{name}", value)
+        if f"plant.{name}" in ranges.RANGES:  # a code has none: check_parameters checks it
+            option(f"plant.{name}", value)
     parameters = EXAMPLE_CYLINDER | settings
     try:
         check_parameters(parameters)

@@ -68,7 +68,8 @@ def check_fitted(names: list[str], start: dict[str, float], fixed: dict[str, flo
     for name, value in fixed.items():
         if name not in default_parameters():
             raise UserError(f"--set {name}: no plant parameter {name!r}")
-        wrong = ranges.problem(f"plant.{name}", value)
+        # a code (friction_model, solver) has no range: check_parameters checks it below
+        wrong = ranges.problem(f"plant.{name}", value) if f"plant.{name}" in ranges.RANGES else ""
         if wrong:
             raise UserError(f"--set {name}={value!r}: {wrong}")
     try:
