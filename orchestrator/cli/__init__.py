@@ -29,6 +29,9 @@ COMMAND_MODULES = (
     "hydrocyl.cli.realism_study",
     "hydrocyl.cli.stiff_study",
     "hydrocyl.cli.input_hold_study",
+    "hydrocyl.cli.experiment",
+    "hydrocyl.cli.identify",
+    "hydrocyl.cli.identify_study",
     "hydrocyl.cli.bench",
 )
 

@@ -9,7 +9,7 @@ from hydrocyl import cli
 # The commands of the README, in the order of the work.
 COMMANDS = ["build-fmu", "validate", "validate-controller", "export-fmu", "cross-check", "export-ssp",
             "run", "plot", "reproduce", "sweep", "contest", "friction-study", "realism-study",
-            "stiff-study", "input-hold-study", "bench"]
+            "stiff-study", "input-hold-study", "experiment", "identify", "identify-study", "bench"]
 
 
 def listed_commands(help_text: str) -> dict[str, str]:
