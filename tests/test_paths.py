@@ -80,3 +80,13 @@ print(json.dumps({"checkout": paths.CHECKOUT, "fmu": str(hydrocyl.fmu_path()),
     assert found["sources"] == str(site / "hydrocyl" / "fmu_src")
     # the committed header is the checkout's: an installed package is never written to
     assert found["refused"].startswith("--write-header rewrites fmu_src/ of a checkout")
+
+
+def test_the_wheel_lists_every_sub_package_of_the_source_tree():
+    """pyproject.toml names the packages one by one (the layout maps folders to import names):
+    a sub-package missing there is missing from the wheel, and only ci/wheel.sh would notice."""
+    import tomllib
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    in_tree = {"hydrocyl" + "".join(f".{part}" for part in init.parent.relative_to(ROOT / "orchestrator").parts)
+               for init in (ROOT / "orchestrator").rglob("__init__.py")}
+    assert in_tree - listed == set()
