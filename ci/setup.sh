@@ -35,4 +35,4 @@ echo "== building the plant FMU"
 .venv/bin/hydrocyl build-fmu
 echo "== building the controller FMU and the scenario signals' FMU"
 .venv/bin/hydrocyl build-fmu --model fmu_src/AdaptiveController --table models/controller.toml
-.venv/bin/hydrocyl build-fmu --model fmu_src/ScenarioSignals --table models/scenario_signals.toml --fmi-version 2
+.venv/bin/hydrocyl build-fmu --model fmu_src/ScenarioSignals --table models/scenario_signals.toml

@@ -217,6 +217,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
         requiredIntermediateVariables, nRequiredIntermediateVariables, intermediateUpdate);
     Fmi3Instance *self;
     size_t i;
+    int input; /* an int, as N_INPUTS: a model without inputs loops zero times, warning-free */
     (void)resourcePath, (void)visible, (void)earlyReturnAllowed;
     if (eventModeUsed) problem = "event mode is not supported (hasEventMode = false)";
     if (problem) {
@@ -230,7 +231,8 @@ fmi3Instance fmi3InstantiateCoSimulation(
     self->intermediate_update = intermediateUpdate;
     for (i = 0; i < nRequiredIntermediateVariables; i++)
         self->intermediate_input[input_index(requiredIntermediateVariables[i])] = 1;
-    for (i = 0; i < N_INPUTS; i++) self->n_intermediate_inputs += self->intermediate_input[i];
+    for (input = 0; input < N_INPUTS; input++)
+        self->n_intermediate_inputs += self->intermediate_input[input];
     return self;
 }
 
