@@ -23,6 +23,7 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
 
 from hydrocyl.cosim.plant import set_parameters
 from hydrocyl.fmu.build import build_fmu
+from hydrocyl.fmu.fmi3 import build_fmu3
 from hydrocyl.models.parameters import output_names
 from hydrocyl.fmu.model import CONTROLLER_MODEL, SCENARIO_SIGNALS_MODEL
 from hydrocyl.paths import (CONTROLLER_IDENTIFIER, DEFAULT_FMU, PLANT_IDENTIFIER,
@@ -70,10 +71,11 @@ def controller_fmu_path() -> Path:
 
 
 @cache
-def scenario_signals_fmu_path() -> Path:
-    """The scenario-signals FMU (the nominal trajectory and the disturbance), built likewise."""
-    path = built_fmu(2, SCENARIO_SIGNALS_IDENTIFIER)
-    build_fmu(path, model=SCENARIO_SIGNALS_MODEL)
+def scenario_signals_fmu_path(fmi_version: int = 2) -> Path:
+    """The scenario-signals FMU (the nominal trajectory and the disturbance) of ``fmi_version``,
+    built likewise."""
+    path = built_fmu(fmi_version, SCENARIO_SIGNALS_IDENTIFIER)
+    (build_fmu if fmi_version == 2 else build_fmu3)(path, model=SCENARIO_SIGNALS_MODEL)
     return path
 
 

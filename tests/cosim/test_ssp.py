@@ -11,6 +11,7 @@ import fmpy
 import numpy as np
 import pytest
 from fmpy.ssp.ssd import read_ssd
+from fmpy.validation import validate_fmu
 
 from hydrocyl import cli
 from hydrocyl.cosim.controller_fmu import controller_parameters
@@ -113,18 +114,25 @@ def test_export_ssp_refuses_bad_input_before_writing(tmp_path, capsys):
     assert "no scenario file 'nosuch'" in captured.err and captured.out == ""
 
 
+@pytest.mark.parametrize("fmi_version", [2, 3])
 @pytest.mark.parametrize("name", ["fig2", "fig3"])  # asymptotic and periodic, periodic F_d
-def test_the_scenario_fmu_gives_the_nominal_trajectory_and_disturbance_bit_for_bit(fmus, name):
+def test_the_scenario_fmu_gives_the_nominal_trajectory_and_disturbance_bit_for_bit(fmus, name,
+                                                                                  fmi_version):
     """as the Python trajectory and disturbance compute them with libm, one time at a time (the
-    master loop's numpy arrays are the same where numpy's exp, sin and cos are libm's)"""
+    master loop's numpy arrays are the same where numpy's exp, sin and cos are libm's), in
+    either FMI version"""
     scenario = load_scenario(name, {"duration": DURATION})
+    fmu = scenario_signals_fmu_path(fmi_version)
+    if fmi_version == 3:
+        assert validate_fmu(str(fmu)) == []
+    # (the parameters' types as the SSD binds them, the FMI 2.0 FMU's; the same table)
     variables = {v.name: v for v in
                  fmpy.read_model_description(str(fmus["scenario_fmu"])).modelVariables}
     start = {}
     for name, value in scenario_signals_parameters(scenario).items():
         kind, text = bound_value(variables[name], value)  # (the Enumeration by its item's value)
         start[name] = int(text) if kind == "ssv:Integer" else float(text)
-    rows = fmpy.simulate_fmu(str(fmus["scenario_fmu"]), stop_time=DURATION, output_interval=1e-3,
+    rows = fmpy.simulate_fmu(str(fmu), stop_time=DURATION, output_interval=1e-3,
                              start_values=start)
     d = scenario.disturbance
     for k, row in enumerate(rows):
