@@ -6,7 +6,9 @@
 # no compiler on PATH (gcc, cc and the others are traps that record any call), the commands a
 # user of the wheel runs: run, reproduce (Fig. 1 alone), validate (a case for each FMI version),
 # sweep (the shipped smoke spec), export-fmu, cross-check (each folder checked by fmpy's
-# validate_test_fmu) and hydrocyl.fmu_path() with fmpy. Fails when any of them fails, when a
+# validate_test_fmu), export-ssp (the closed loop of Fig. 1 with the packaged controller and
+# scenario FMUs), validate-controller (the controller FMU stepped against the Python controller,
+# Fig. 1, fixed, 0.05 s) and hydrocyl.fmu_path() with fmpy. Fails when any of them fails, when a
 # trap was called, or when a file in site-packages was added or changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -53,9 +55,12 @@ user hydrocyl validate --fmi-version 3 --case chirp
 user hydrocyl sweep smoke --workers 1 --out sweep
 user hydrocyl export-fmu --out exported
 user hydrocyl cross-check --out cross-check
+user hydrocyl export-ssp fig1 --mode fixed --out loop.ssp
+user hydrocyl validate-controller --scenario fig1 --mode fixed --duration 0.05
 user python - "$checkout" <<'PY'
 import os
 import sys
+import zipfile
 from pathlib import Path
 
 import fmpy
@@ -71,8 +76,18 @@ for version in (2, 3):
     assert fmu.is_relative_to(package), fmu
     result = fmpy.simulate_fmu(str(fmu), stop_time=0.1, start_values={"U": 0.2})
     print(f"hydrocyl.fmu_path(fmi_version={version}) = {fmu}: y(0.1 s) = {result['y'][-1]:.4f} m")
-    exported = Path("exported") / f"{version}.0" / fmu.name
-    assert exported.read_bytes() == fmu.read_bytes(), exported
+    for model in (hydrocyl.PLANT_IDENTIFIER, hydrocyl.CONTROLLER_IDENTIFIER,
+                  hydrocyl.SCENARIO_SIGNALS_IDENTIFIER):
+        shipped = hydrocyl.fmu_path(version, model)
+        exported = Path("exported") / f"{version}.0" / f"{model}.fmu"
+        assert shipped.is_relative_to(package), shipped
+        assert exported.read_bytes() == shipped.read_bytes(), exported
+# the SSP holds the packaged FMUs
+with zipfile.ZipFile("loop.ssp") as ssp:
+    for model in (hydrocyl.PLANT_IDENTIFIER, hydrocyl.CONTROLLER_IDENTIFIER,
+                  hydrocyl.SCENARIO_SIGNALS_IDENTIFIER):
+        assert ssp.read(f"resources/{model}.fmu") == hydrocyl.fmu_path(2, model).read_bytes(), model
+print("export-fmu and export-ssp: the packaged plant, controller and scenario FMUs")
 # every cross-check folder, found by walking the layout as the cross-check repository's own
 # check does (fmus/<version>/<type>/<platform>/<tool>/<tool version>/<model>)
 folders = [Path(root) for root, _, _ in os.walk("cross-check/fmus")

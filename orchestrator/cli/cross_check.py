@@ -12,8 +12,9 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "cross-check", help="write the FMUs with reference results in the FMI cross-check "
         "repository's layout",
-        description="Write every shipped FMU (FMI 2.0 and 3.0) for co-simulation and model "
-        "exchange and each platform it has a binary for, with its inputs, reference results, "
+        description="Write every shipped FMU with an experiment in models/cross_check.toml (the "
+        "plant's, FMI 2.0 and 3.0) for co-simulation and model exchange and each platform it "
+        "has a binary for, with its inputs, reference results, "
         "simulation options and a ReadMe, to OUT/fmus/<FMI version>/<cs|me>/<platform>/"
         "hydrocyl/<version>/<model>/, the layout of the Modelica Association's FMI cross-check "
         "repository; then check every folder with fmpy's validator of that repository "

@@ -11,8 +11,9 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "export-fmu", help="copy the FMUs (FMI 2.0 and 3.0) into a folder, for other FMI tools",
         description="Copy every FMU this installation ships (a wheel's prebuilt ones; in a "
-        "checkout, those 'hydrocyl build-fmu' built) to OUT/<FMI version>/<model>.fmu: "
-        "OUT/2.0/HydraulicCylinderLuGre.fmu and OUT/3.0/HydraulicCylinderLuGre.fmu, one folder "
+        "checkout, those 'hydrocyl build-fmu' built) to OUT/<FMI version>/<model>.fmu: the plant "
+        "(OUT/2.0/HydraulicCylinderLuGre.fmu, OUT/3.0/...), the adaptive controller "
+        "(AdaptiveController.fmu) and the scenario's signals (ScenarioSignals.fmu), one folder "
         "per FMI version as the Modelica Reference FMUs are laid out, the file named after the "
         "model.")
     parser.add_argument("--out", type=Path, default=Path("."),

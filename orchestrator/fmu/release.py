@@ -31,7 +31,8 @@ from hydrocyl.fmu import build, fmi3
 from hydrocyl.fmu.build import build_fmu
 from hydrocyl.fmu.cross_compile import CROSS_TARGETS
 from hydrocyl.fmu.fmi3 import build_fmu3
-from hydrocyl.paths import CHECKOUT, PLANT_IDENTIFIER, PACKAGED_FMUS, built_fmu, packaged_fmu_path
+from hydrocyl.fmu.model import CONTROLLER_MODEL, PLANT_MODEL, SCENARIO_SIGNALS_MODEL, FmuModel
+from hydrocyl.paths import CHECKOUT, PACKAGED_FMUS, built_fmu, packaged_fmu_path
 
 # The FMI 2.0 name of each binaries/ folder, FMI 2.0's and FMI 3.0's.
 FMI2_PLATFORMS = {build.PLATFORM: build.PLATFORM, fmi3.PLATFORM: build.PLATFORM,
@@ -53,12 +54,21 @@ OLDEST_MANYLINUX_GLIBC = (2, 17)
 
 @dataclass(frozen=True)
 class ReleaseFmu:
-    """One shipped FMU: the model (its modelIdentifier, the file's name) in one FMI version."""
+    """One shipped FMU: the model in one FMI version."""
 
-    model: str
+    fmu_model: FmuModel
     fmi_version: int
-    build: Callable[..., bool]     # build(out) -> False when out was up to date
+    builder: Callable[..., bool]   # builder(out, model=...) -> False when out was up to date
     platforms: tuple[str, ...]     # the binaries/ folders a release build holds
+
+    @property
+    def model(self) -> str:
+        """The model's identifier: its modelIdentifier, the file's name."""
+        return self.fmu_model.identifier
+
+    def build(self, out: Path) -> bool:
+        """Build it into ``out``; False when ``out`` was up to date."""
+        return self.builder(out, model=self.fmu_model)
 
     @property
     def relative_path(self) -> Path:
@@ -66,9 +76,11 @@ class ReleaseFmu:
         return packaged_fmu_path(self.fmi_version, self.model).relative_to(PACKAGED_FMUS)
 
 
-# The models that have an FMU, and each FMI version's build with the binaries/ folders it makes
-# (the build machine's, then one per cross target): every model is released in every version.
-MODELS = (PLANT_IDENTIFIER,)
+# The models that have an FMU (the plant, the adaptive controller and the scenario's signals the
+# closed loop's SSP needs, docs/controller-fmu.md), and each FMI version's build with the
+# binaries/ folders it makes (the build machine's, then one per cross target): every model is
+# released in every version.
+MODELS = (PLANT_MODEL, CONTROLLER_MODEL, SCENARIO_SIGNALS_MODEL)
 BUILDS = {2: (build_fmu, (build.PLATFORM, *(t.platform for t in CROSS_TARGETS))),
           3: (build_fmu3, (fmi3.PLATFORM, *(fmi3.CROSS_PLATFORMS[t.platform]
                                             for t in CROSS_TARGETS)))}

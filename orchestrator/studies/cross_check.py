@@ -220,9 +220,13 @@ def write_folders(out: Path, fmu: Path, description, progress) -> list[Path]:
 
 
 def cross_check(out: Path) -> dict[Path, list[str]]:
-    """Write every shipped FMU's cross-check folders under ``out``; returns each folder with the
-    problems fmpy's check of a vendor repository (``validate_test_fmu``) finds in it."""
-    shipped = [(fmu, fmpy.read_model_description(str(fmu))) for _, fmu in shipped_fmus()]
+    """Write the cross-check folders of every shipped FMU that has an experiment in
+    models/cross_check.toml (the plant's; the sampled-data controller and scenario FMUs have
+    none) under ``out``; returns each folder with the problems fmpy's check of a vendor
+    repository (``validate_test_fmu``) finds in it."""
+    experiments = read_toml(EXPERIMENTS, UserError)
+    shipped = [(fmu, fmpy.read_model_description(str(fmu))) for _, fmu in shipped_fmus()
+               if fmu.stem in experiments]
     folders = []
     with tqdm(total=sum(len(interfaces(d)) for _, d in shipped), desc="cross-check",
               unit="simulation", disable=None, file=sys.stderr) as progress:

@@ -14,12 +14,13 @@ from hydrocyl.fmu import cross_compile, release
 from hydrocyl.fmu.fmi3 import build_fmu3
 from hydrocyl.fmu.release import (RELEASE_FMUS, build_release, release_problems,
                                   shipped_fmus, wheel_platform_tag)
-from hydrocyl.paths import PLANT_IDENTIFIER, built_fmu
+from hydrocyl.paths import (CONTROLLER_IDENTIFIER, PLANT_IDENTIFIER, SCENARIO_SIGNALS_IDENTIFIER,
+                            built_fmu)
 from support import fmu_path
 
 needs_mingw = pytest.mark.skipif(cross_compile.WIN64 not in cross_compile.available_targets(),
                                  reason="mingw-w64 is not installed (ci/setup.sh installs it)")
-RELEASE_2, RELEASE_3 = RELEASE_FMUS
+RELEASE_2, RELEASE_3 = RELEASE_FMUS[:2]   # the plant's
 
 
 @pytest.fixture(scope="module")
@@ -38,13 +39,17 @@ def without(fmu: Path, out: Path, dropped) -> Path:
     return out
 
 
-def test_the_release_is_the_plant_in_both_fmi_versions_with_linux_and_windows_binaries():
+def test_the_release_is_the_plant_controller_and_scenario_in_both_fmi_versions_for_linux_and_windows():
     assert [(r.model, r.fmi_version, str(r.relative_path)) for r in RELEASE_FMUS] == [
-        (PLANT_IDENTIFIER, 2, f"2.0/{PLANT_IDENTIFIER}.fmu"), (PLANT_IDENTIFIER, 3, f"3.0/{PLANT_IDENTIFIER}.fmu")]
-    assert RELEASE_2.platforms == ("linux64", "win64")
-    assert RELEASE_3.platforms == ("x86_64-linux", "x86_64-windows")
+        (model, version, f"{version}.0/{model}.fmu")
+        for model in (PLANT_IDENTIFIER, CONTROLLER_IDENTIFIER, SCENARIO_SIGNALS_IDENTIFIER)
+        for version in (2, 3)]
+    for release in RELEASE_FMUS:
+        assert release.platforms == {2: ("linux64", "win64"),
+                                     3: ("x86_64-linux", "x86_64-windows")}[release.fmi_version]
     # a checkout ships what build-fmu built
-    assert shipped_fmus() == [(r.relative_path, built_fmu(r.fmi_version)) for r in RELEASE_FMUS]
+    assert shipped_fmus() == [(r.relative_path, built_fmu(r.fmi_version, r.model))
+                              for r in RELEASE_FMUS]
 
 
 def test_a_checkout_without_its_fmus_built_says_to_build_them(monkeypatch, tmp_path):
@@ -56,8 +61,8 @@ def test_a_checkout_without_its_fmus_built_says_to_build_them(monkeypatch, tmp_p
 
 @needs_mingw
 def test_the_built_fmus_are_release_builds(built):
-    assert release_problems(built[2], RELEASE_2) == []
-    assert release_problems(built[3], RELEASE_3) == []
+    for release in RELEASE_FMUS:
+        assert release_problems(built_fmu(release.fmi_version, release.model), release) == []
 
 
 def test_release_problems_name_what_a_release_build_lacks(built, tmp_path):
@@ -87,8 +92,8 @@ def test_the_wheel_tag_is_the_platforms_every_fmu_has_a_binary_for(built, tmp_pa
 
 def test_build_release_keeps_what_is_up_to_date_and_removes_other_fmus(built, tmp_path):
     for release in RELEASE_FMUS:
-        (tmp_path / release.relative_path).parent.mkdir(parents=True)
-        shutil.copy2(built[release.fmi_version], tmp_path / release.relative_path)
+        (tmp_path / release.relative_path).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(built_fmu(release.fmi_version, release.model), tmp_path / release.relative_path)
     stale = tmp_path / "2.0" / "Removed.fmu"
     stale.write_bytes(b"")
     before = {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/*.fmu")}
