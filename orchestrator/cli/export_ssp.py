@@ -37,7 +37,8 @@ def register(subparsers) -> None:
     parser.add_argument("--run", nargs="+", choices=MASTERS, default=[], metavar="MASTER",
                         help=f"then run the SSP in these masters ({', '.join(MASTERS)}) and print "
                         "each one's RMS tracking error beside hydrocyl run's with --control-delay "
-                        "0 and 1 (docs/controller-fmu.md#third-party-masters)")
+                        "0 and 1 and with --master jacobi "
+                        "(docs/controller-fmu.md#third-party-masters)")
     parser.set_defaults(func=main)
 
 
@@ -54,7 +55,8 @@ def main(args) -> int:
     print(f"wrote {out}: {scenario.name}, mode {scenario.controller.mode}, noise {args.noise}, "
           f"{scenario.duration:g} s in steps of {delta:g} s")
     steps = round(scenario.duration / delta)
-    runs = [python_run(scenario, noisy, delay) for delay in (0, 1)] if args.run else []
+    runs = ([python_run(scenario, noisy, delay) for delay in (0, 1)]
+            + [python_run(scenario, noisy, master="jacobi")]) if args.run else []
     runs += [RUNNERS[master](out, scenario.duration, delta) for master in args.run]
     for run in runs:
         print(f"RMS tracking error over t_1 ... t_{steps}: {run.rms(steps):.4g} m  ({run.master})")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hydrocyl.control.controller import DISTURBANCE_HOLDS, JERK_SOURCES, MODES
+from hydrocyl.control.controller import DISTURBANCE_HOLDS, JERK_SOURCES, MASTER_SEMANTICS, MODES
 from hydrocyl.control.pid_tuning import GAIN_UNITS
 from hydrocyl.cosim.master import SIGNALS
 from hydrocyl.cosim.scenario import NOISE_CASES, SCENARIO_DIR, load_scenario, parse_setting
@@ -43,6 +43,12 @@ def register(subparsers) -> None:
     parser.add_argument("--disturbance-hold", choices=DISTURBANCE_HOLDS,
                         help="F_d to the plant held (zero) or with its derivative as a "
                         "first-order hold (first) (default: the scenario's)")
+    parser.add_argument("--master", choices=MASTER_SEMANTICS,
+                        help="the master's order of calls at t_k: gauss_seidel (F_d and U set "
+                        "before the plant's outputs are read and it steps), or jacobi (every "
+                        "output read before any input is set, as libcosim and fmpy do; U then "
+                        "reaches the valve one period later) (default: the scenario's "
+                        "controller.master, gauss_seidel)")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
     parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"the plant FMU (default: {DEFAULT_FMU})")
     parser.add_argument("--format", choices=tuple(SERIES_FORMATS), default="csv",
@@ -63,7 +69,7 @@ def main(args) -> int:
     # the options that set one controller key go through the same checks as --set and the file
     settings |= {f"controller.{name}": value for name, value in (
         ("jerk_source", args.jerk_source), ("disturbance_hold", args.disturbance_hold),
-        ("control_delay", args.control_delay)) if value is not None}
+        ("control_delay", args.control_delay), ("master", args.master)) if value is not None}
     scenario = load_scenario(args.scenario, overrides=settings).with_noise_case(args.noise)
     # A signal during the run ends it (status "interrupted"); one while the files are written
     # waits until they are.

@@ -125,7 +125,7 @@ class ValvePid(_PositionLoop):
         if settings.pid_gains:
             self.K_p, self.T_i, self.T_d = settings.pid_gains
         else:
-            self.tuned = ziegler_nichols_gains(plant_parameters, settings.delta, settings.control_delay)
+            self.tuned = ziegler_nichols_gains(plant_parameters, settings.delta, settings.valve_delay)
             self.K_p, self.T_i, self.T_d = self.tuned.K_p, self.tuned.T_i, self.tuned.T_d
         super().__init__(settings, plant_parameters["U_max"])
 

@@ -75,6 +75,8 @@ LOCKUP_STEPS = 10
 # 50 kg) and the default d, so that raising d no longer raises the bar of the count.
 LOCKUP_THRESHOLD = 50.0
 DISTURBANCE_HOLDS = ("zero", "first")
+# The master loop's order of calls at t_k (ControllerSettings.master, docs/sensors.md)
+MASTER_SEMANTICS = ("gauss_seidel", "jacobi")
 # The feedforward baseline's hand-tuned gains [K_v, K_p (1/m), T_i (s), K_load (1/Pa)]
 # (docs/baselines.md#feedforward-velocity-feedforward-pi-and-load-pressure-feedback).
 FEEDFORWARD_GAINS = (1.0, 200.0, 0.1, 3e-6)
@@ -129,6 +131,12 @@ class ControllerSettings:
       computed from the samples at t_k reaches the valve at t_(k + control_delay), which holds
       its previous value meanwhile (0 before the first U arrives). The controllers do not know
       of it; "pid"'s Ziegler-Nichols tuning does (its loop delay is 1 + control_delay periods).
+    master: the master loop's order of calls at t_k. "gauss_seidel" (the default): F_d(t_k) is
+      set before the plant's outputs are read, and the controller's U before the plant steps.
+      "jacobi": every output at t_k (the plant's, the trajectory's) is read before any input
+      is set, as libcosim's and fmpy's fixed-step masters do: the controller gets a(t_k) of the
+      plant still driven by F_d(t_(k-1)), and its U reaches the valve one period later than
+      control_delay says (at t_(k + 1 + control_delay)).
     pid_gains: [K_p (1/m), T_i (s), T_d (s)] of the "pid" baseline; empty (the default): tuned
       by Ziegler-Nichols for the run's plant.
     feedforward_gains: [K_v (1), K_p (1/m), T_i (s), K_load (1/Pa)] of the "feedforward"
@@ -150,6 +158,7 @@ class ControllerSettings:
     dummy_scaling: str = "weights"
     disturbance_hold: str = "zero"
     control_delay: int = 0
+    master: str = "gauss_seidel"
     pid_gains: tuple[float, ...] = ()
     feedforward_gains: tuple[float, float, float, float] = FEEDFORWARD_GAINS
     lockup_threshold: float = LOCKUP_THRESHOLD
@@ -165,6 +174,8 @@ class ControllerSettings:
         if self.disturbance_hold not in DISTURBANCE_HOLDS:
             raise ValueError(f"disturbance_hold = {self.disturbance_hold!r} must be one of "
                              f"{', '.join(DISTURBANCE_HOLDS)}")
+        if self.master not in MASTER_SEMANTICS:
+            raise ValueError(f"master = {self.master!r} must be one of {', '.join(MASTER_SEMANTICS)}")
         object.__setattr__(self, "poles", check_poles(self.poles))
         for name in ("poles", "delta", "memory", "A", "gamma", "dummy", "lockup_threshold",
                      "control_delay"):
@@ -189,6 +200,12 @@ class ControllerSettings:
         object.__setattr__(self, "feedforward_gains", _gains(
             "feedforward_gains", self.feedforward_gains, ("K_v", "K_p", "T_i", "K_load"),
             positive=(False, False, True, False)))
+
+    @property
+    def valve_delay(self) -> int:
+        """The control periods from the samples at t_k to the valve: control_delay, and one more
+        under the Jacobi master."""
+        return self.control_delay + (self.master == "jacobi")
 
     @property
     def memory_steps(self) -> int:

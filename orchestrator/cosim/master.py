@@ -7,6 +7,11 @@ the controller turn the measurements and the nominal trajectory into a valve sig
 14-18 and 1-5), set U, and advance the FMU by delta with U and F_d held (zero-order hold). With
 a computation delay of control_delay periods, the U computed at t_k reaches the valve at
 t_(k + control_delay) and the valve holds its previous value meanwhile (0 at the start).
+That order of calls is Gauss-Seidel's, the default; under the Jacobi master (``master =
+"jacobi"``, ControllerSettings.master) the plant's outputs at t_k are read before F_d(t_k) and
+U are set, as a Jacobi master reads every FMU's outputs before it sets any input, and the U
+computed at t_k reaches the valve at t_(k + 1 + control_delay); F_d(t_0) and U = 0 are set
+before the first outputs are read, as a Jacobi master's initial transfer does.
 Every plant output (the true values, without the sensor noise), the nominal trajectory and the
 controller's signals are recorded at each t_k; the column U is the valve signal the plant got
 over [t_k, t_k+1], so with a delay it is the controller's U of control_delay rows earlier.
@@ -185,8 +190,9 @@ class ClosedLoop:
         inputs = _BlockInputs(scenario, self.noisy and not getattr(controller, "APPLIES_SENSOR_NOISE",
                                                                   False))
         resolution = inputs.position_resolution
-        # the U computed but not yet at the valve, oldest first (control_delay of them)
-        delay = settings.control_delay
+        # the U computed but not yet at the valve, oldest first (valve_delay of them)
+        delay = settings.valve_delay
+        jacobi = settings.master == "jacobi"
         pending = deque([0.0] * delay)
         pending_append, pending_pop = pending.append, pending.popleft
         # Recorded row after row into flat lists of floats, one block at a time: keeping a list
@@ -206,8 +212,7 @@ class ClosedLoop:
                     block = inputs.block(block_start, min(block_start + BLOCK_STEPS, steps))
                     measured_flat.clear()
                     signals_flat.clear()
-                    # a first-order hold of F_d: its derivative at t_k, set before the outputs at
-                    # t_k are read
+                    # a first-order hold of F_d: its derivative at t_k, set with F_d(t_k)
                     rates = None if block.disturbance_rates is None else iter(block.disturbance_rates.tolist())
                     # The per-step path works on Python floats and lists: indexing numpy arrays
                     # row by row and numpy scalar arithmetic cost several times the plant's step.
@@ -215,9 +220,13 @@ class ClosedLoop:
                         if latch.received:
                             status, message = "interrupted", f"interrupted by {latch.received}"
                             break
-                        set_inputs(U, F_d)  # F_d(t_k), U held from the previous period
-                        if rates is not None:
-                            set_rate(next(rates))
+                        rate = None if rates is None else next(rates)
+                        if not jacobi:
+                            set_inputs(U, F_d)  # F_d(t_k), U held from the previous period
+                            if rate is not None:
+                                set_rate(rate)
+                        elif done == 0:
+                            set_inputs(U, F_d)  # the start's U = 0 and F_d(t_0)
                         measured = read_outputs()[:]
                         record_measured(measured)
                         y, v, a, jerk, p_A, p_B, _, _ = measured
@@ -240,6 +249,8 @@ class ClosedLoop:
                         else:
                             record_signals(controller.signals)
                         set_inputs(U, F_d)
+                        if jacobi and rate is not None:
+                            set_rate(rate)
                         advance(t, delta)
                         done += 1
                         if bar is not None and done % 100 == 0:

@@ -89,6 +89,9 @@ def system_parameters(scenario: Scenario, noisy: bool) -> dict[str, dict[str, ob
     if settings.control_delay:
         raise UserError(f"{scenario.name}: control_delay = {settings.control_delay}: in the SSP "
                         "the master decides the delay (none Gauss-Seidel, one period Jacobi)")
+    if settings.master != "gauss_seidel":
+        raise UserError(f"{scenario.name}: master = {settings.master!r}: in the SSP the master "
+                        "that runs it decides its order of calls")
     if scenario.variables:
         raise UserError(f"{scenario.name}: the SSP holds this project's plant FMU, whose "
                         "variables need no mapping")

@@ -14,8 +14,9 @@ t_(k+1), as ``hydrocyl run --control-delay 1`` does. Where they differ from it:
   and counts integer nanoseconds, so the plant's steps end at times that differ from k delta in
   the last bit.
 - Both sample the plant's acceleration output before the disturbance of t_k is set: eq. 6 feeds
-  F_d through to a, and the loop of ``hydrocyl run`` sets F_d(t_k) before it reads a(t_k). With
-  a constant disturbance (Fig. 1) this changes nothing.
+  F_d through to a, and the default loop of ``hydrocyl run`` (Gauss-Seidel) sets F_d(t_k) before
+  it reads a(t_k); ``hydrocyl run --master jacobi`` reads first, as they do. With a constant
+  disturbance (Fig. 1) this changes nothing.
 
 Each run returns the tracking error's series at t_1 ... t_N (e = y - y_nom, m).
 """
@@ -94,12 +95,16 @@ def run_libcosim(ssp: str | Path, duration: float, step: float) -> MasterRun:
 RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim}
 
 
-def python_run(scenario: Scenario, noisy: bool, control_delay: int) -> MasterRun:
-    """``hydrocyl run``'s loop (Python controller) with ``control_delay``, one period longer than
-    the scenario, so that its points t_1 ... t_N line up with the masters'."""
-    settings = dataclasses.replace(scenario.controller, control_delay=control_delay)
+def python_run(scenario: Scenario, noisy: bool, control_delay: int = 0,
+               master: str = "gauss_seidel") -> MasterRun:
+    """``hydrocyl run``'s loop (Python controller) with ``control_delay`` and ``master``
+    (ControllerSettings.master), one period longer than the scenario, so that its points
+    t_1 ... t_N line up with the masters'."""
+    settings = dataclasses.replace(scenario.controller, control_delay=control_delay,
+                                   master=master)
     longer = dataclasses.replace(scenario, duration=scenario.duration + settings.delta,
                                  controller=settings)
     result = simulate(longer, noisy=noisy)
     error = result.data["y"] - result.data["y_nom"]
-    return MasterRun(f"hydrocyl run --control-delay {control_delay}", error[1:])
+    options = f"--master {master}" if master != "gauss_seidel" else f"--control-delay {control_delay}"
+    return MasterRun(f"hydrocyl run {options}", error[1:])

@@ -69,6 +69,15 @@ def test_a_negative_control_delay_and_bad_gains(tmp_path, capsys):
     assert not list(tmp_path.glob("*.csv"))
 
 
+def test_an_unknown_master(tmp_path, capsys):
+    refused(["run", "fig1", "--set", 'controller.master="seidel"', "--out", str(tmp_path)], capsys,
+            "master = 'seidel' must be one of gauss_seidel, jacobi")
+    refused(["export-ssp", "fig1", "--set", 'controller.master="jacobi"', "--out",
+             str(tmp_path / "loop.ssp")], capsys,
+            "master = 'jacobi': in the SSP the master that runs it decides its order of calls")
+    assert not list(tmp_path.iterdir())
+
+
 def test_a_rough_model_of_zero_mass(tmp_path, capsys):
     path = scenario_file(tmp_path, FIG1.replace("m = 60.0", "m = 0.0"))
     refused(["run", str(path), "--out", str(tmp_path)], capsys,

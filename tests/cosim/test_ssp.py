@@ -1,7 +1,8 @@
 """The closed loop as an SSP 1.0 file (hydrocyl export-ssp, hydrocyl.cosim.ssp): valid against
 the SSP schema, holding the three FMUs, their connections, the scenario's parameters and the
-experiment; run by libcosim as `hydrocyl run --control-delay 1` runs (Fig. 1, whose disturbance
-is constant: docs/controller-fmu.md#third-party-masters), and by fmpy with its own start."""
+experiment; run by libcosim as `hydrocyl run --master jacobi` runs (Figs. 1-3), which on Fig. 1,
+whose disturbance is constant, is `hydrocyl run --control-delay 1`
+(docs/controller-fmu.md#third-party-masters), and by fmpy with its own start."""
 from __future__ import annotations
 
 import math
@@ -84,6 +85,38 @@ def test_libcosim_runs_it_as_hydrocyl_run_with_a_delay_of_one_period(tmp_path, f
     assert np.max(np.abs(master.error - delayed.error)) <= ROUNDING
     undelayed = python_run(scenario, noise != "none", control_delay=0)
     assert abs(master.rms() - undelayed.rms()) > 1e3 * ROUNDING  # the delay is visible
+
+
+# In the varying mode those last-bit differences grow where eq. 18's signs switch: at most
+# 9.8e-11 m measured on Fig. 2 over 0.5 s (docs/controller-fmu.md#third-party-masters)
+VARYING_ROUNDING = 1e-9
+
+
+@pytest.mark.parametrize("mode", ["none", "fixed", "varying"])
+@pytest.mark.parametrize("name", ["fig1", "fig2", "fig3"])
+def test_libcosim_runs_it_as_hydrocyl_run_with_the_jacobi_master(tmp_path, fmus, name, mode):
+    """every output at t_k read before any input is set: the acceleration sampled before
+    F_d(t_k), U one period later; on Figs. 2-3, whose disturbance varies, not the Gauss-Seidel
+    loop with a delay of one period"""
+    scenario, ssp = exported(tmp_path, fmus, name, mode)
+    master = run_libcosim(ssp, DURATION, scenario.controller.delta)
+    jacobi = python_run(scenario, False, master="jacobi")
+    bound = VARYING_ROUNDING if mode == "varying" else ROUNDING
+    assert len(master.error) == len(jacobi.error) == round(DURATION / 1e-3)
+    assert np.max(np.abs(master.error - jacobi.error)) <= bound
+    assert abs(master.rms() - jacobi.rms()) <= bound
+    delayed = python_run(scenario, False, control_delay=1)
+    if name == "fig1":  # a constant disturbance: reading a(t_k) before F_d(t_k) changes nothing
+        assert np.array_equal(jacobi.error, delayed.error)
+    else:
+        assert abs(master.rms() - delayed.rms()) > 1e3 * bound
+
+
+def test_libcosim_runs_a_noisy_loop_as_the_jacobi_master(tmp_path, fmus):
+    scenario, ssp = exported(tmp_path, fmus, "fig2", "fixed", "accelerometer")
+    master = run_libcosim(ssp, DURATION, scenario.controller.delta)
+    jacobi = python_run(scenario, True, master="jacobi")
+    assert np.max(np.abs(master.error - jacobi.error)) <= ROUNDING
 
 
 def test_fmpy_runs_it_from_connectors_at_zero(tmp_path, fmus):
