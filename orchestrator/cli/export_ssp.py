@@ -21,7 +21,7 @@ def register(subparsers) -> None:
         "and DefaultExperiment with the duration and the control period as the fixed step "
         "(docs/controller-fmu.md). fmpy (fmpy.ssp.simulation.simulate_ssp) and libcosim "
         "(CosimExecution.from_ssp_file) run it; both step every FMU from the outputs at t_k "
-        "(Jacobi), which is hydrocyl run --control-delay 1.")
+        "(Jacobi), as hydrocyl run --master jacobi does.")
     shipped = ", ".join(sorted(path.stem for path in SCENARIO_DIR.glob("*.toml")))
     parser.add_argument("scenario", help=f"a scenario file, or the name of a shipped one ({shipped})")
     parser.add_argument("--mode", choices=ADAPTIVE_MODES,

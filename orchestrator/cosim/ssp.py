@@ -15,7 +15,7 @@ Every FMU computes at a communication point from what it was given there, and th
 U of the samples at t_k is its output after its step from t_k, so the master decides the delay:
 a Gauss-Seidel master stepping the controller before the plant gives ``hydrocyl run``'s loop, a
 Jacobi master (every FMU stepped from the outputs at t_k, as fmpy's and libcosim's are) gives
-``hydrocyl run --control-delay 1``.
+``hydrocyl run --master jacobi`` (ControllerSettings.master).
 """
 from __future__ import annotations
 

@@ -3,7 +3,8 @@
 
 Both masters are Jacobi-type: every FMU steps from the outputs of t_k and the connections are
 applied after all have stepped, so the controller's U of the samples at t_k reaches the plant at
-t_(k+1), as ``hydrocyl run --control-delay 1`` does. Where they differ from it:
+t_(k+1), as with ``hydrocyl run --master jacobi`` (and, where the disturbance is constant,
+``--control-delay 1``). How they differ from each other and from ``--control-delay 1``:
 
 - fmpy's ``simulate_ssp`` (FMPy 0.3.32) starts every connector at 0 instead of the FMUs' outputs
   at the start (its first step drives the plant with U = 0 and F_d = 0 and hands the controller
