@@ -5,7 +5,8 @@
 # state machines; a sanitizer report aborts the run (and fails CI). Then the same for FMI 3.0
 # against its sanitizer build: the random sequences of tests/fmu/test_fmu3_fuzz.py (a co-simulation
 # and a model exchange run, checked against the FMI 3.0 state machine) and the fixed sequences of
-# tests/fmu/test_fmu3.py.
+# tests/fmu/test_fmu3.py. Then the controller FMU's sanitizer build: random FMI 2.0 call sequences
+# (tests/fmu/test_controller_fmu_fuzz.py) and the closed loop against the Python controller.
 # Writes the counts to build/fmu-fuzz-summary.json (FMI 2.0) and build/fmu3-fuzz-summary.json
 # (FMI 3.0). Usage: ci/fuzz.sh [SEQUENCES [SEQUENCES3]] (defaults 2000 and 150 per FMI 3.0 run)
 set -euo pipefail
@@ -55,6 +56,14 @@ echo "== the controller FMU's ASan+UBSan build in the closed loop: hydrocyl vali
 # sanitizers, against the Python controller)
 .venv/bin/hydrocyl build-fmu --model fmu_src/AdaptiveController --table models/controller.toml \
     --sanitize --fmi-version 2
+echo "== the controller FMU's ASan+UBSan build: random FMI 2.0 call sequences" \
+    "(tests/fmu/test_controller_fmu_fuzz.py, reduced: one instance, the state machine's table)"
+LD_PRELOAD="${preload# }" \
+ASAN_OPTIONS=detect_leaks=0:halt_on_error=1:abort_on_error=1 \
+UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+HYDROCYL_FUZZ_CONTROLLER_FMU=build/sanitize/AdaptiveController.fmu \
+    .venv/bin/python -m pytest tests/fmu/test_controller_fmu_fuzz.py -q -s \
+    -p no:cacheprovider -p no:randomly
 LD_PRELOAD="${preload# }" \
 ASAN_OPTIONS=detect_leaks=0:halt_on_error=1:abort_on_error=1 \
 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
