@@ -14,7 +14,7 @@ computed at t_k reaches the valve at t_(k + 1 + control_delay); F_d(t_0) and U =
 before the first outputs are read, as a Jacobi master's initial transfer does.
 Every plant output (the true values, without the sensor noise), the nominal trajectory and the
 controller's signals are recorded at each t_k; the column U is the valve signal the plant got
-over [t_k, t_k+1], so with a delay it is the controller's U of control_delay rows earlier.
+over [t_k, t_k+1], so with a delay it is the controller's U of ControllerSettings.valve_delay rows earlier.
 """
 from __future__ import annotations
 
