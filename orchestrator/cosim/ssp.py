@@ -15,7 +15,7 @@ Every FMU computes at a communication point from what it was given there, and th
 U of the samples at t_k is its output after its step from t_k, so the master decides the delay:
 a Gauss-Seidel master stepping the controller before the plant gives ``hydrocyl run``'s loop, a
 Jacobi master (every FMU stepped from the outputs at t_k, as fmpy's and libcosim's are) gives
-``hydrocyl run --control-delay 1``.
+``hydrocyl run --master jacobi`` (ControllerSettings.master).
 """
 from __future__ import annotations
 
@@ -89,6 +89,9 @@ def system_parameters(scenario: Scenario, noisy: bool) -> dict[str, dict[str, ob
     if settings.control_delay:
         raise UserError(f"{scenario.name}: control_delay = {settings.control_delay}: in the SSP "
                         "the master decides the delay (none Gauss-Seidel, one period Jacobi)")
+    if settings.master != "gauss_seidel":
+        raise UserError(f"{scenario.name}: master = {settings.master!r}: in the SSP the master "
+                        "that runs it decides its order of calls")
     if scenario.variables:
         raise UserError(f"{scenario.name}: the SSP holds this project's plant FMU, whose "
                         "variables need no mapping")

@@ -3,7 +3,8 @@
 
 Both masters are Jacobi-type: every FMU steps from the outputs of t_k and the connections are
 applied after all have stepped, so the controller's U of the samples at t_k reaches the plant at
-t_(k+1), as ``hydrocyl run --control-delay 1`` does. Where they differ from it:
+t_(k+1), as with ``hydrocyl run --master jacobi`` (and, where the disturbance is constant,
+``--control-delay 1``). How they differ from each other and from ``--control-delay 1``:
 
 - fmpy's ``simulate_ssp`` (FMPy 0.3.32) starts every connector at 0 instead of the FMUs' outputs
   at the start (its first step drives the plant with U = 0 and F_d = 0 and hands the controller
@@ -14,8 +15,9 @@ t_(k+1), as ``hydrocyl run --control-delay 1`` does. Where they differ from it:
   and counts integer nanoseconds, so the plant's steps end at times that differ from k delta in
   the last bit.
 - Both sample the plant's acceleration output before the disturbance of t_k is set: eq. 6 feeds
-  F_d through to a, and the loop of ``hydrocyl run`` sets F_d(t_k) before it reads a(t_k). With
-  a constant disturbance (Fig. 1) this changes nothing.
+  F_d through to a, and the default loop of ``hydrocyl run`` (Gauss-Seidel) sets F_d(t_k) before
+  it reads a(t_k); ``hydrocyl run --master jacobi`` reads first, as they do. With a constant
+  disturbance (Fig. 1) this changes nothing.
 
 Each run returns the tracking error's series at t_1 ... t_N (e = y - y_nom, m).
 """
@@ -94,12 +96,16 @@ def run_libcosim(ssp: str | Path, duration: float, step: float) -> MasterRun:
 RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim}
 
 
-def python_run(scenario: Scenario, noisy: bool, control_delay: int) -> MasterRun:
-    """``hydrocyl run``'s loop (Python controller) with ``control_delay``, one period longer than
-    the scenario, so that its points t_1 ... t_N line up with the masters'."""
-    settings = dataclasses.replace(scenario.controller, control_delay=control_delay)
+def python_run(scenario: Scenario, noisy: bool, control_delay: int = 0,
+               master: str = "gauss_seidel") -> MasterRun:
+    """``hydrocyl run``'s loop (Python controller) with ``control_delay`` and ``master``
+    (ControllerSettings.master), one period longer than the scenario, so that its points
+    t_1 ... t_N line up with the masters'."""
+    settings = dataclasses.replace(scenario.controller, control_delay=control_delay,
+                                   master=master)
     longer = dataclasses.replace(scenario, duration=scenario.duration + settings.delta,
                                  controller=settings)
     result = simulate(longer, noisy=noisy)
     error = result.data["y"] - result.data["y_nom"]
-    return MasterRun(f"hydrocyl run --control-delay {control_delay}", error[1:])
+    options = f"--master {master}" if master != "gauss_seidel" else f"--control-delay {control_delay}"
+    return MasterRun(f"hydrocyl run {options}", error[1:])

@@ -1,7 +1,8 @@
 """The closed loop as an SSP 1.0 file (hydrocyl export-ssp, hydrocyl.cosim.ssp): valid against
 the SSP schema, holding the three FMUs, their connections, the scenario's parameters and the
-experiment; run by libcosim as `hydrocyl run --control-delay 1` runs (Fig. 1, whose disturbance
-is constant: docs/controller-fmu.md#third-party-masters), and by fmpy with its own start."""
+experiment; run by libcosim as `hydrocyl run --master jacobi` runs (Figs. 1-3), which on Fig. 1,
+whose disturbance is constant, is `hydrocyl run --control-delay 1`
+(docs/controller-fmu.md#third-party-masters), and by fmpy with its own start."""
 from __future__ import annotations
 
 import math
@@ -11,6 +12,7 @@ import fmpy
 import numpy as np
 import pytest
 from fmpy.ssp.ssd import read_ssd
+from fmpy.validation import validate_fmu
 
 from hydrocyl import cli
 from hydrocyl.cosim.controller_fmu import controller_parameters
@@ -85,6 +87,38 @@ def test_libcosim_runs_it_as_hydrocyl_run_with_a_delay_of_one_period(tmp_path, f
     assert abs(master.rms() - undelayed.rms()) > 1e3 * ROUNDING  # the delay is visible
 
 
+# In the varying mode those last-bit differences grow where eq. 18's signs switch: at most
+# 9.8e-11 m measured on Fig. 2 over 0.5 s (docs/controller-fmu.md#third-party-masters)
+VARYING_ROUNDING = 1e-9
+
+
+@pytest.mark.parametrize("mode", ["none", "fixed", "varying"])
+@pytest.mark.parametrize("name", ["fig1", "fig2", "fig3"])
+def test_libcosim_runs_it_as_hydrocyl_run_with_the_jacobi_master(tmp_path, fmus, name, mode):
+    """every output at t_k read before any input is set: the acceleration sampled before
+    F_d(t_k), U one period later; on Figs. 2-3, whose disturbance varies, not the Gauss-Seidel
+    loop with a delay of one period"""
+    scenario, ssp = exported(tmp_path, fmus, name, mode)
+    master = run_libcosim(ssp, DURATION, scenario.controller.delta)
+    jacobi = python_run(scenario, False, master="jacobi")
+    bound = VARYING_ROUNDING if mode == "varying" else ROUNDING
+    assert len(master.error) == len(jacobi.error) == round(DURATION / 1e-3)
+    assert np.max(np.abs(master.error - jacobi.error)) <= bound
+    assert abs(master.rms() - jacobi.rms()) <= bound
+    delayed = python_run(scenario, False, control_delay=1)
+    if name == "fig1":  # a constant disturbance: reading a(t_k) before F_d(t_k) changes nothing
+        assert np.array_equal(jacobi.error, delayed.error)
+    else:
+        assert abs(master.rms() - delayed.rms()) > 1e3 * bound
+
+
+def test_libcosim_runs_a_noisy_loop_as_the_jacobi_master(tmp_path, fmus):
+    scenario, ssp = exported(tmp_path, fmus, "fig2", "fixed", "accelerometer")
+    master = run_libcosim(ssp, DURATION, scenario.controller.delta)
+    jacobi = python_run(scenario, True, master="jacobi")
+    assert np.max(np.abs(master.error - jacobi.error)) <= ROUNDING
+
+
 def test_fmpy_runs_it_from_connectors_at_zero(tmp_path, fmus):
     """fmpy's simulate_ssp starts every connector at 0: its first step is the plant's open-loop
     step with U = 0 and F_d = 0 (then it is a Jacobi loop); its clock adds up the steps."""
@@ -113,18 +147,25 @@ def test_export_ssp_refuses_bad_input_before_writing(tmp_path, capsys):
     assert "no scenario file 'nosuch'" in captured.err and captured.out == ""
 
 
+@pytest.mark.parametrize("fmi_version", [2, 3])
 @pytest.mark.parametrize("name", ["fig2", "fig3"])  # asymptotic and periodic, periodic F_d
-def test_the_scenario_fmu_gives_the_nominal_trajectory_and_disturbance_bit_for_bit(fmus, name):
+def test_the_scenario_fmu_gives_the_nominal_trajectory_and_disturbance_bit_for_bit(fmus, name,
+                                                                                  fmi_version):
     """as the Python trajectory and disturbance compute them with libm, one time at a time (the
-    master loop's numpy arrays are the same where numpy's exp, sin and cos are libm's)"""
+    master loop's numpy arrays are the same where numpy's exp, sin and cos are libm's), in
+    either FMI version"""
     scenario = load_scenario(name, {"duration": DURATION})
+    fmu = scenario_signals_fmu_path(fmi_version)
+    if fmi_version == 3:
+        assert validate_fmu(str(fmu)) == []
+    # (the parameters' types as the SSD binds them, the FMI 2.0 FMU's; the same table)
     variables = {v.name: v for v in
                  fmpy.read_model_description(str(fmus["scenario_fmu"])).modelVariables}
     start = {}
     for name, value in scenario_signals_parameters(scenario).items():
         kind, text = bound_value(variables[name], value)  # (the Enumeration by its item's value)
         start[name] = int(text) if kind == "ssv:Integer" else float(text)
-    rows = fmpy.simulate_fmu(str(fmus["scenario_fmu"]), stop_time=DURATION, output_interval=1e-3,
+    rows = fmpy.simulate_fmu(str(fmu), stop_time=DURATION, output_interval=1e-3,
                              start_values=start)
     d = scenario.disturbance
     for k, row in enumerate(rows):
