@@ -16,7 +16,7 @@ PYTHON ?= $(CURDIR)/../.venv/bin/python
 FMI_HEADERS ?= $(shell $(PYTHON) -c "import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), 'c-code'))")
 OUT ?= build
 CC = gcc
-CFLAGS = -std=c99 -shared -fPIC -O2 -Wall -Wextra -Wpedantic -Werror -fvisibility=hidden
+CFLAGS = -std=c99 -shared -fPIC -O2 -fno-math-errno -Wall -Wextra -Wpedantic -Werror -fvisibility=hidden
 LDFLAGS = -Wl,-z,defs -static-libgcc -lm
 # the model's files, the generic code that both FMI layers share, then each layer
 MODEL_SOURCES = $(wildcard $(MODEL_DIR)/*.c)

@@ -21,7 +21,8 @@ static double signed_sqrt(double d, double d_reg) {
 
 typedef struct {
     double dx[N_STATES];
-    double g;           /* Stribeck curve g(v), N (eq. 12) */
+    double stribeck;    /* exp(-|v| / v_s), the Stribeck curve's decay */
+    double g;           /* Stribeck curve g(v) = F_C + F_S stribeck, N (eq. 12) */
     double F_f;         /* friction force of the chosen model, N */
     int stop_active;    /* the end-stop contact pushes (its law is not clipped) */
     int stuck;          /* Karnopp: the piston sticks (v = 0 and the net force within F_C + F_S) */
@@ -70,7 +71,8 @@ static void rates(const ModelVariables *p, const double x[N_STATES], Rates *r) {
     double dz = 0.0, F_drive;
     int i;
 
-    r->g = p->F_C + p->F_S * exp(-fabs(v) / p->v_s);          /* eq. 12 */
+    r->stribeck = exp(-fabs(v) / p->v_s);
+    r->g = p->F_C + p->F_S * r->stribeck;                     /* eq. 12 */
     r->stuck = 0;
     r->direction = 0.0;
     switch (model) {
@@ -119,7 +121,7 @@ void model_algebraics(const ModelVariables *p, const double x[N_STATES], ModelAl
     a = r.dx[STATE_V];
     dz = r.dx[STATE_Z];
     s = sgn(v);
-    dg = -(p->F_S / p->v_s) * exp(-fabs(v) / p->v_s) * s * a;
+    dg = -(p->F_S / p->v_s) * r.stribeck * s * a;
     switch (friction_model(p)) {
     case FRICTION_LUGRE:
         d_abs_v = s * a;
@@ -135,7 +137,7 @@ void model_algebraics(const ModelVariables *p, const double x[N_STATES], ModelAl
     case FRICTION_KARNOPP:
         /* sticking: a is held at 0, so is the jerk (below); slipping: d/dt (g(v) d + F_v v)
            with d = direction, d|v|/dt = d a also at breakaway from v = 0 */
-        dF_f = -(p->F_S / p->v_s) * exp(-fabs(v) / p->v_s) * a + p->F_v * a;
+        dF_f = -(p->F_S / p->v_s) * r.stribeck * a + p->F_v * a;
         break;
     }
     if (r.stop_active) dF_stop = -p->k_stop * v - p->d_stop * a;

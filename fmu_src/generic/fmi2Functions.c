@@ -275,20 +275,24 @@ FMI2_CALL(fmi2SetReal, c,
     /* check every value first, so that a rejected call changes nothing */
     for (i = 0; i < nvr; i++) {
         const VariableKind kind = variable_kind(vr[i]);
-        const char *name = variable_name(vr[i]);
         if (kind == KIND_UNKNOWN)
             return fail(inst, "fmi2SetReal: unknown value reference %u", (unsigned)vr[i]);
         if (kind == KIND_OUTPUT)
-            return fail(inst, "fmi2SetReal: %s is an output and cannot be set", name);
+            return fail(inst, "fmi2SetReal: %s is an output and cannot be set",
+                        variable_name(vr[i]));
         if (kind == KIND_DERIVATIVE)
-            return fail(inst, "fmi2SetReal: %s is a state derivative and cannot be set", name);
-        if (!instance_has_type(inst, vr[i], TYPE_MASK(TYPE_REAL), "fmi2SetReal"))
+            return fail(inst, "fmi2SetReal: %s is a state derivative and cannot be set",
+                        variable_name(vr[i]));
+        /* (a known variable: instance_has_type refuses it, with its message, when not Real) */
+        if (variable_type(vr[i]) != TYPE_REAL
+            && !instance_has_type(inst, vr[i], TYPE_MASK(TYPE_REAL), "fmi2SetReal"))
             return fmi2Error;
         if (kind == KIND_PARAMETER && !(inst->mode & MASK_SET_PARAMETER))
             return fail(inst, "fmi2SetReal: parameter %s has variability fixed and can only be "
-                        "set before fmi2ExitInitializationMode", name);
+                        "set before fmi2ExitInitializationMode", variable_name(vr[i]));
         if (!isfinite(value[i]))
-            return fail(inst, "fmi2SetReal: %s = %g is not finite", name, value[i]);
+            return fail(inst, "fmi2SetReal: %s = %g is not finite", variable_name(vr[i]),
+                        value[i]);
     }
     for (i = 0; i < nvr; i++) *settable_value(&inst->sim.variables, vr[i]) = value[i];
     return fmi2OK;

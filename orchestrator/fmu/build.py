@@ -46,8 +46,10 @@ FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
 FMI_VERSION = 2
 PLATFORM = "linux64"
 
-COMPILE_FLAGS = ("-std=c99", "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Wpedantic",
-                 "-Werror", "-fvisibility=hidden")
+# -fno-math-errno: no code reads errno, so sqrt is the processor's instruction (the same correctly
+# rounded result) rather than a call; nothing that changes rounding (no -ffast-math, no -march).
+COMPILE_FLAGS = ("-std=c99", "-shared", "-fPIC", "-O2", "-fno-math-errno", "-Wall", "-Wextra",
+                 "-Wpedantic", "-Werror", "-fvisibility=hidden")
 LINK_FLAGS = ("-Wl,-z,defs", "-static-libgcc", "-lm")
 # The cross targets take the same flags less the ELF-only ones: a DLL exports what fmi2Functions.h
 # marks __declspec(dllexport), and all Windows code is position independent.
