@@ -51,7 +51,7 @@ valgrind --quiet --leak-check=full --error-exitcode=1 \
     "$work/fmu3_hostile" "$work/fmu3/binaries/x86_64-linux/HydraulicCylinderLuGre.so"
 
 echo "== valgrind over the closed loop in C (tests/c/closed_loop.c): the plant, controller and" \
-    "scenario-signals FMUs, Fig. 2, varying, every sensor noisy, 0.2 s"
+    "scenario-signals FMUs, Fig. 2, varying, every sensor noisy, 0.2 s, two whole runs"
 gcc -std=c99 -O1 -g -Wall -Wextra -Wpedantic -Werror -I "$fmi_headers" tests/c/closed_loop.c \
     -o "$work/closed_loop" -ldl
 .venv/bin/python -c "
@@ -62,4 +62,4 @@ from hydrocyl.cosim.scenario import load_scenario
 scenario = load_scenario('fig2', {'duration': 0.2}).with_mode('varying').with_noise_case('all_sensors')
 write_plan(scenario, True, Path(sys.argv[1]))" "$work/loop"
 valgrind --quiet --leak-check=full --error-exitcode=1 \
-    "$work/closed_loop" "$work/loop/plan.txt" "$work/loop/y.csv" >/dev/null
+    "$work/closed_loop" "$work/loop/plan.txt" "$work/loop/y.csv" 2 >/dev/null

@@ -5,10 +5,13 @@ The C driver tests/c/closed_loop.c runs the scenario's SSP (hydrocyl export-ssp:
 their bound parameters): it dlopens the binaries of the plant, controller and scenario-signals
 FMUs and steps them in the master loop's order (Gauss-Seidel, delay 0); the Python master is
 ``hydrocyl run``'s loop with the Python controller. Both are timed over the stepping alone
-(after set-up; the Python master's ``ClosedLoop.stepping_seconds``), the repetitions interleaved
-and the fastest of each kept. The driver's positions are compared with the Python run's: bit for
-bit in the modes none and fixed (the controller FMU's validation, docs/controller-fmu.md), in
-the varying mode within the rounding of eq. 17's Gamma function.
+(after set-up; the Python master's ``ClosedLoop.stepping_seconds``). One measurement is
+``runs`` whole closed-loop runs of the scenario one after the other on each side (each run sets
+up its FMUs afresh; their stepping times summed), so that a short scenario is not timed from a
+few milliseconds; the repetitions of the measurement are interleaved over the modes and the
+fastest of each side kept. The driver's last run's positions are compared with the Python
+master's: bit for bit in the modes none and fixed (the controller FMU's validation,
+docs/controller-fmu.md), in the varying mode within the rounding of eq. 17's Gamma function.
 """
 from __future__ import annotations
 
@@ -16,11 +19,13 @@ import shutil
 import subprocess
 import tempfile
 import zipfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import fmpy
 import numpy as np
 from fmpy.ssp.ssd import read_ssd
+from tqdm import tqdm
 
 from hydrocyl.cli.bench import positive_int
 from hydrocyl.control.controller import ADAPTIVE_MODES
@@ -77,38 +82,65 @@ def _bindings(ssp: Path):
                 yield component.name, values
 
 
-def bench_compiled(name: str, mode: str, noise: str, repeats: int) -> dict:
+def bench_compiled(name: str, modes: Sequence[str], noise: str, repeats: int,
+                   runs: int) -> list[dict]:
+    """One report per mode of ``modes``: steps, fastest measurements of either side (seconds of
+    ``runs`` whole runs' stepping), the largest position difference."""
     if DRIVER is None:
         raise UserError("bench compiled compiles tests/c/closed_loop.c of a checkout; this is an "
                         "installed package")
     compiler = shutil.which("gcc")
     if compiler is None:
         raise UserError("gcc not found: bench compiled compiles its C driver")
-    scenario = load_scenario(name).with_mode(mode).with_noise_case(noise)
+    scenarios = {mode: load_scenario(name).with_mode(mode).with_noise_case(noise) for mode in modes}
     noisy = noise != "none"
+    compiled = {mode: [] for mode in modes}
+    python = {mode: [] for mode in modes}
+    difference, steps = {}, {}
     with tempfile.TemporaryDirectory(prefix="hydrocyl-compiled-") as temporary:
         folder = Path(temporary)
         driver = folder / "closed_loop"
         subprocess.run([compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror",
                         f"-I{FMI_HEADERS}", str(DRIVER), "-o", str(driver), "-ldl"], check=True)
-        plan = write_plan(scenario, noisy, folder)
-        compiled, python, positions = [], [], None
-        for _ in range(repeats):
-            result = subprocess.run([str(driver), str(plan), str(folder / "y.csv")],
-                                    capture_output=True, text=True)
-            if result.returncode:
-                raise UserError(f"the C driver failed: {result.stderr.strip()}")
-            compiled.append(float(result.stdout))
-            loop = ClosedLoop(scenario, noisy=noisy)
-            run = loop.run()
-            python.append(loop.stepping_seconds)
-            positions = np.loadtxt(folder / "y.csv", delimiter=",", skiprows=1)[:, 0]
-    difference = float(np.max(np.abs(positions - run.data["y"])))
-    steps = len(positions)
-    return {"scenario": name, "mode": mode, "noise": noise, "steps": steps,
-            "duration_s": scenario.duration, "repeats": repeats,
-            "compiled_s": min(compiled), "python_s": min(python),
-            "largest_position_difference_m": difference}
+        plans = {}
+        for mode in modes:
+            (folder / mode).mkdir()
+            plans[mode] = write_plan(scenarios[mode], noisy, folder / mode)
+        with tqdm(total=repeats * len(modes), desc="bench compiled", unit="measurement",
+                  disable=None, leave=False) as bar:
+            for _ in range(repeats):
+                for mode in modes:
+                    compiled[mode].append(_compiled_seconds(driver, plans[mode], runs))
+                    seconds, run = _python_seconds(scenarios[mode], noisy, runs)
+                    python[mode].append(seconds)
+                    y = np.loadtxt(folder / mode / "y.csv", delimiter=",", skiprows=1)[:, 0]
+                    difference[mode] = float(np.max(np.abs(y - run.data["y"])))
+                    steps[mode] = len(y)
+                    bar.update()
+    return [{"scenario": name, "mode": mode, "noise": noise, "steps": steps[mode],
+             "duration_s": scenarios[mode].duration, "repeats": repeats, "runs": runs,
+             "compiled_s": min(compiled[mode]), "python_s": min(python[mode]),
+             "largest_position_difference_m": difference[mode]} for mode in modes]
+
+
+def _compiled_seconds(driver: Path, plan: Path, runs: int) -> float:
+    """The C driver's stepping seconds over ``runs`` whole runs of ``plan``; the last run's
+    positions in y.csv beside the plan."""
+    result = subprocess.run([str(driver), str(plan), str(plan.parent / "y.csv"), str(runs)],
+                            capture_output=True, text=True)
+    if result.returncode:
+        raise UserError(f"the C driver failed: {result.stderr.strip()}")
+    return float(result.stdout)
+
+
+def _python_seconds(scenario, noisy: bool, runs: int):
+    """The Python master's stepping seconds over ``runs`` whole runs, and the last run."""
+    seconds = 0.0
+    for _ in range(runs):
+        loop = ClosedLoop(scenario, noisy=noisy)
+        run = loop.run()
+        seconds += loop.stepping_seconds
+    return seconds, run
 
 
 def register_bench(targets) -> None:
@@ -116,25 +148,35 @@ def register_bench(targets) -> None:
         "compiled", help="the closed loop stepped entirely in C vs the Python master",
         description=__doc__.split("\n\n")[0].split(": ", 1)[1])
     parser.add_argument("--scenario", default="fig2", help="scenario to run (default: fig2)")
-    parser.add_argument("--mode", choices=ADAPTIVE_MODES, default="varying",
-                        help="adaptive mode (default: varying)")
+    parser.add_argument("--mode", choices=ADAPTIVE_MODES + ("all",), default="all",
+                        help="adaptive mode (default: all: none, fixed and varying in one run)")
     parser.add_argument("--noise", choices=NOISE_CASES, default="none", help="sensor noise case")
     parser.add_argument("--repeats", type=positive_int, default=3,
                         help="interleaved repetitions, fastest kept (default: 3)")
+    parser.add_argument("--runs", type=positive_int, default=5,
+                        help="whole closed-loop runs per measurement on each side (default: 5)")
     parser.set_defaults(func=main)
 
 
 def main(args) -> int:
-    r = bench_compiled(args.scenario, args.mode, args.noise, args.repeats)
-    c, p = r["compiled_s"], r["python_s"]
-    print(f"{r['scenario']} {r['mode']} (noise {r['noise']}): {r['steps']} control steps, "
-          f"stepping alone, fastest of {r['repeats']} interleaved repetitions")
-    print(f"  C driver (plant, controller, scenario FMUs): {c * 1e6 / r['steps']:8.2f} us/step, "
-          f"{r['duration_s'] / c:8.0f} x real time")
-    print(f"  Python master (plant FMU, Python controller): {p * 1e6 / r['steps']:7.2f} us/step, "
-          f"{r['duration_s'] / p:8.0f} x real time")
-    print(f"  ratio of the real-time factors, C / Python: {p / c:.1f}")
-    difference = r["largest_position_difference_m"]
-    print("  positions: " + ("bit for bit the Python master's" if difference == 0 else
-                             f"within {difference:.3g} m of the Python master's"))
+    modes = ADAPTIVE_MODES if args.mode == "all" else (args.mode,)
+    reports = bench_compiled(args.scenario, modes, args.noise, args.repeats, args.runs)
+    first = reports[0]
+    runs = f"{first['runs']} whole run" + ("s" if first["runs"] > 1 else "")
+    print(f"{first['scenario']} (noise {first['noise']}): {first['steps']} control steps per run, "
+          f"stepping alone; one measurement = {runs} on each side, the fastest of "
+          f"{first['repeats']} interleaved over the modes kept")
+    print(f"{'':>8}  {'C driver':^20}  {'Python master':^20}")
+    print(f"{'mode':>8}  {'us/step':>8} {'x real time':>11}  {'us/step':>8} {'x real time':>11}  "
+          f"{'ratio':>5}  positions")
+    for r in reports:
+        steps, duration = r["steps"] * r["runs"], r["duration_s"] * r["runs"]
+        c, p = r["compiled_s"], r["python_s"]
+        difference = r["largest_position_difference_m"]
+        print(f"{r['mode']:>8}  {c * 1e6 / steps:8.2f} {duration / c:11.0f}  "
+              f"{p * 1e6 / steps:8.2f} {duration / p:11.0f}  {p / c:5.1f}  "
+              + ("bit for bit the Python master's" if difference == 0 else
+                 f"within {difference:.3g} m of the Python master's"))
+    print("C driver: the plant, controller and scenario FMUs; Python master: the plant FMU under "
+          "the Python controller; ratio: of the real-time factors, C / Python")
     return 0

@@ -6,16 +6,17 @@
  *   the controller's inputs := the plant's measurements and the scenario's nominal trajectory;
  *   controller doStep; the plant's U := the controller's U; plant doStep; scenario doStep.
  *
- * usage: closed_loop PLAN OUT.csv
+ * usage: closed_loop PLAN OUT.csv [RUNS]
  *
  * PLAN (written by hydrocyl bench compiled) is whitespace-separated text: "steps delta", then
  * per component (scenario, plant, controller) "binary guid nparameters" and that many
  * "type value_reference value" triples (type R: fmi2SetReal, I: fmi2SetInteger), then the value
  * references of the connections: the scenario's
  * y_nom v_nom a_nom jerk_nom F_d, the plant's U F_d y v a jerk p_A p_B, the controller's y v a
- * p_A p_B jerk y_nom v_nom a_nom jerk_nom U. OUT.csv gets "y,y_nom" at every t_k; stdout the
- * stepping loop's wall-clock seconds. Exits 1 on any FMI error. ci/memcheck.sh runs it under
- * valgrind. */
+ * p_A p_B jerk y_nom v_nom a_nom jerk_nom U. RUNS (default 1) whole runs, one after the other:
+ * each reads the plan, instantiates and initializes the FMUs, steps them and frees them. OUT.csv
+ * gets the last run's "y,y_nom" at every t_k; stdout the stepping loops' wall-clock seconds,
+ * summed over the runs. Exits 1 on any FMI error. ci/memcheck.sh runs it under valgrind. */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
 #include <stdio.h>
@@ -114,18 +115,19 @@ static void read_references(FILE *plan, fmi2ValueReference *vr, int n) {
         if (fscanf(plan, "%u", &vr[i]) != 1) fail("a value reference of the plan");
 }
 
-int main(int argc, char **argv) {
-    FILE *plan, *out;
+/* One whole run of the plan: set-up, the timed stepping, the FMUs freed. Fills y and y_nom
+ * (allocated here, *steps long); returns the stepping's wall-clock seconds. */
+static double run(const char *plan_path, long *steps, double **y, double **y_nom) {
+    FILE *plan;
     Fmu scenario, plant, controller;
     fmi2ValueReference signals_vr[5], plant_inputs_vr[2], plant_outputs_vr[6], controller_vr[11];
     double signals[5], plant_inputs[2] = { 0.0, 0.0 }, plant_outputs[6], measured[10], U;
-    double delta, *y, *y_nom, seconds;
-    long steps, k;
+    double delta;
+    long k;
     struct timespec start, end;
-    if (argc != 3) fail("usage: closed_loop PLAN OUT.csv");
-    plan = fopen(argv[1], "r");
-    if (!plan) fail(argv[1]);
-    if (fscanf(plan, "%ld %lf", &steps, &delta) != 2 || steps < 1) fail("steps and delta");
+    plan = fopen(plan_path, "r");
+    if (!plan) fail(plan_path);
+    if (fscanf(plan, "%ld %lf", steps, &delta) != 2 || *steps < 1) fail("steps and delta");
     open_fmu(plan, &scenario, "scenario");
     open_fmu(plan, &plant, "plant");
     open_fmu(plan, &controller, "controller");
@@ -134,12 +136,12 @@ int main(int argc, char **argv) {
     read_references(plan, plant_outputs_vr, 6);
     read_references(plan, controller_vr, 11);
     fclose(plan);
-    y = malloc(steps * sizeof *y);
-    y_nom = malloc(steps * sizeof *y_nom);
-    if (!y || !y_nom) fail("out of memory");
+    *y = malloc(*steps * sizeof **y);
+    *y_nom = malloc(*steps * sizeof **y_nom);
+    if (!*y || !*y_nom) fail("out of memory");
 
     clock_gettime(CLOCK_MONOTONIC, &start);
-    for (k = 0; k < steps; k++) {
+    for (k = 0; k < *steps; k++) {
         const double t = k * delta;
         int i;
         check(scenario.get_real(scenario.c, signals_vr, 5, signals), "fmi2GetReal (scenario)");
@@ -158,12 +160,24 @@ int main(int argc, char **argv) {
         check(plant.set_real(plant.c, plant_inputs_vr, 2, plant_inputs), "fmi2SetReal (plant)");
         check(plant.do_step(plant.c, t, delta, fmi2True), "fmi2DoStep (plant)");
         check(scenario.do_step(scenario.c, t, delta, fmi2True), "fmi2DoStep (scenario)");
-        y[k] = plant_outputs[0];
-        y_nom[k] = signals[0];
+        (*y)[k] = plant_outputs[0];
+        (*y_nom)[k] = signals[0];
     }
     clock_gettime(CLOCK_MONOTONIC, &end);
-    seconds = (double)(end.tv_sec - start.tv_sec) + 1e-9 * (double)(end.tv_nsec - start.tv_nsec);
+    close_fmu(&scenario), close_fmu(&plant), close_fmu(&controller);
+    return (double)(end.tv_sec - start.tv_sec) + 1e-9 * (double)(end.tv_nsec - start.tv_nsec);
+}
 
+int main(int argc, char **argv) {
+    FILE *out;
+    double *y = NULL, *y_nom = NULL, seconds = 0.0;
+    long steps = 0, runs = 1, r, k;
+    if (argc < 3 || argc > 4 || (argc == 4 && (runs = atol(argv[3])) < 1))
+        fail("usage: closed_loop PLAN OUT.csv [RUNS]");
+    for (r = 0; r < runs; r++) {
+        free(y), free(y_nom);
+        seconds += run(argv[1], &steps, &y, &y_nom);
+    }
     out = fopen(argv[2], "w");
     if (!out) fail(argv[2]);
     fprintf(out, "y,y_nom\n");
@@ -171,6 +185,5 @@ int main(int argc, char **argv) {
     fclose(out);
     printf("%.9f\n", seconds);
     free(y), free(y_nom);
-    close_fmu(&scenario), close_fmu(&plant), close_fmu(&controller);
     return 0;
 }

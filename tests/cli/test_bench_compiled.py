@@ -12,13 +12,13 @@ from support import controller_fmu_path, fmu_path, scenario_signals_fmu_path
 
 def test_the_c_driver_steps_the_three_fmus_as_the_python_master():
     """the Python master's positions bit for bit, with the sensor noise (the accelerometer's,
-    drawn by the controller FMU)"""
+    drawn by the controller FMU), after two whole runs on each side"""
     fmu_path(), controller_fmu_path(), scenario_signals_fmu_path()
     scenario = load_scenario("fig1")
     times = np.arange(3000) * 1e-3
     if not np.array_equal(scenario.trajectory.evaluate_array(times)[0],
                           [scenario.trajectory.evaluate(t)[0] for t in times.tolist()]):
         pytest.skip("numpy's exp is not libm's here: the master's nominal differs in the last bit")
-    report = bench_compiled("fig1", "fixed", "accelerometer", repeats=1)
-    assert report["steps"] == 3000 and report["compiled_s"] > 0
+    report, = bench_compiled("fig1", ("fixed",), "accelerometer", repeats=1, runs=2)
+    assert report["mode"] == "fixed" and report["steps"] == 3000 and report["compiled_s"] > 0
     assert report["largest_position_difference_m"] == 0.0
