@@ -166,7 +166,7 @@ def main(args) -> int:
     print(f"{first['scenario']} (noise {first['noise']}): {first['steps']} control steps per run, "
           f"stepping alone; one measurement = {runs} on each side, the fastest of "
           f"{first['repeats']} interleaved over the modes kept")
-    print(f"{'':>8}  {'C driver':^20}  {'Python master':^20}")
+    print(f"{'':>8}  {'C driver':^20}  {'Python master':^20}".rstrip())
     print(f"{'mode':>8}  {'us/step':>8} {'x real time':>11}  {'us/step':>8} {'x real time':>11}  "
           f"{'ratio':>5}  positions")
     for r in reports:
