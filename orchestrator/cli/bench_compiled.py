@@ -153,8 +153,8 @@ def register_bench(targets) -> None:
     parser.add_argument("--noise", choices=NOISE_CASES, default="none", help="sensor noise case")
     parser.add_argument("--repeats", type=positive_int, default=3,
                         help="interleaved repetitions, fastest kept (default: 3)")
-    parser.add_argument("--runs", type=positive_int, default=5,
-                        help="whole closed-loop runs per measurement on each side (default: 5)")
+    parser.add_argument("--runs", type=positive_int, default=20,
+                        help="whole closed-loop runs per measurement on each side (default: 20)")
     parser.set_defaults(func=main)
 
 
