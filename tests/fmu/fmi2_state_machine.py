@@ -1,6 +1,9 @@
-"""A model of the FMI 2.0 co-simulation state machine and checked ctypes calls of the plant FMU's
-C API, shared by the call-sequence tests (test_fmu_fuzz.py, test_fmu_call_sequences.py,
-test_fmu_fuzz_me.py; their fixtures reach them through tests/fmu/conftest.py).
+"""A model of the FMI 2.0 co-simulation state machine and checked ctypes calls of the C API of an
+FMU of the generic FMI layer (any of fuzz_common.FUZZ_MODELS: the plant, the controller, the
+scenario signals; the variables from the model's table, checked against the FMU's
+modelDescription.xml), shared by the call-sequence tests (test_fmu_fuzz.py,
+test_fmu_call_sequences.py, test_fmu_fuzz_me.py; their fixtures reach them through
+tests/fmu/conftest.py).
 
 The model is the standard's table of the calls allowed in each state (section 4.2.4; read as the
 Reference FMUs read it). Every checked call must return a status the standard allows for that
@@ -30,16 +33,13 @@ import pytest
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule
 
-from fuzz_common import (CATEGORIES, CATEGORY_STATUS, DISCARD, ERROR, NAME_OF, OK, PARAMETERS,
-                         SETTABLE, SLOTS, START_VALUES, STATE_OUTPUTS, STATUS_NAMES, TYPE_OF, VR,
-                         WARNING, Snapshot, Statistics, arguments, category_lists, damages,
-                         discrete_allowed, discrete_stored, discrete_values, discrete_vrs,
-                         forces, parameters_valid, point_offsets, serial_sizes, settable_names,
-                         slot, start_discrete, start_parameters,
-                         state_refs, step_counts, step_sizes, then_actions, valve_signals,
-                         value_for)
-from hydrocyl.paths import BUILD_DIR, PLANT_IDENTIFIER
-from support import SIGNATURES, Environment, Message, fmu_path, libc, load_library
+from fuzz_common import (CATEGORIES, CATEGORY_STATUS, DISCARD, ERROR, OK, PLANT_FUZZ, SLOTS,
+                         STATUS_NAMES, WARNING, FuzzModel, Snapshot, Statistics, arguments,
+                         category_lists, damages, discrete_values, point_offsets, serial_sizes,
+                         slot, state_refs, step_counts, step_sizes, then_actions)
+from hydrocyl.paths import BUILD_DIR
+from support import (SIGNATURES, Environment, Message, controller_fmu_path, fmu_path, libc,
+                     load_library, scenario_signals_fmu_path)
 
 CO_SIMULATION, MODEL_EXCHANGE = 1, 0
 LAST_SUCCESSFUL_TIME, TERMINATED_KIND = 2, 3   # fmi2StatusKind: fmi2LastSuccessfulTime, ...
@@ -90,11 +90,10 @@ def standard_statuses(function: str) -> set[int]:
     return {OK, WARNING, ERROR} | ({DISCARD} if function in DISCARDING else set())
 
 
-UNKNOWN_VRS = tuple(sorted({0, max(VR.values()) + 1, 999, 2**31, 2**32 - 1} - set(VR.values())))
 
 
-def fresh_snapshot() -> Snapshot:
-    return Snapshot(INSTANTIATED, 0.0, dict(START_VALUES))
+def fresh_snapshot(model: FuzzModel) -> Snapshot:
+    return Snapshot(INSTANTIATED, 0.0, dict(model.start_values))
 
 
 @dataclass
@@ -102,7 +101,7 @@ class Instance:
     handle: int
     environment: Environment
     logger: bool
-    snapshot: Snapshot = field(default_factory=fresh_snapshot)
+    snapshot: Snapshot
     logging_on: bool = False
     categories: set[str] = field(default_factory=lambda: set(CATEGORIES))
     # live FMU states by address, in the order they were made: a state is chosen by its place
@@ -120,26 +119,42 @@ class Blob:
     snapshot: Snapshot | None   # None: not a valid serialized state
 
 
-@pytest.fixture(scope="module")
-def library():
-    fmu = Path(os.environ.get("HYDROCYL_FUZZ_FMU") or fmu_path())
+# the FMU each model's fuzz drives by default (the variable of its FuzzModel selects another)
+DEFAULT_FMUS = {"HydraulicCylinderLuGre": fmu_path, "AdaptiveController": controller_fmu_path,
+                "ScenarioSignals": scenario_signals_fmu_path}
+
+
+def opened_library(model: FuzzModel):
+    """The model's FMU (its variable, else the build's) extracted: its library, GUID and path;
+    its model description must have the variables of the model's table."""
+    fmu = Path(os.environ.get(model.fmu_variable) or DEFAULT_FMUS[model.identifier]())
     directory = tempfile.mkdtemp(prefix="hydrocyl-fuzz-")
     try:
         fmpy.extract(str(fmu), unzipdir=directory)
-        guid = fmpy.read_model_description(directory).guid
-        yield load_library(f"{directory}/binaries/linux64/{PLANT_IDENTIFIER}.so"), guid, fmu
+        description = fmpy.read_model_description(directory)
+        described = {v.name: (v.valueReference, v.type) for v in description.modelVariables}
+        assert described == {name: (vr, model.type_of[vr]) for name, vr in model.vr.items()}, \
+            f"{fmu}: the model description's variables are not those of {model.table}"
+        yield (load_library(f"{directory}/binaries/linux64/{model.identifier}.so"),
+               description.guid, fmu)
     finally:
         shutil.rmtree(directory, ignore_errors=True)
 
 
-any_vr = st.one_of(st.sampled_from(sorted(VR.values())), st.sampled_from(UNKNOWN_VRS))
+@pytest.fixture(scope="module")
+def library():
+    """The plant's library (opened_library)."""
+    yield from opened_library(PLANT_FUZZ)
+
+
 class FmiCalls(RuleBasedStateMachine):
     """One sequence: up to SLOTS instances of the FMU and the FMU states and serialized buffers
     made from them, driven by random calls; every call checked against the model."""
 
     lib: ctypes.CDLL
     guid: bytes
-    stats: Statistics   # of the whole run (set with lib and guid)
+    model: FuzzModel
+    stats: Statistics   # of the whole run (set with lib, guid and model)
 
     def __init__(self):
         super().__init__()
@@ -217,8 +232,11 @@ class FmiCalls(RuleBasedStateMachine):
     # reach the deeper states (a normal start, stretches of steps) come up often enough.
 
     def run_one_of(self, data, methods) -> None:
+        """One of the methods with its arguments (a strategy given as a function: of the
+        model)."""
         method = data.draw(st.sampled_from(methods), label="call")
-        method(**{name: data.draw(strategy, label=name)
+        method(**{name: data.draw(strategy(self.model) if callable(strategy) else strategy,
+                                  label=name)
                   for name, strategy in method.strategies.items()})
 
     @rule(data=st.data())
@@ -254,31 +272,40 @@ class FmiCalls(RuleBasedStateMachine):
         self.get_state(slot_index, "new", 0)
         self.serialize(slot_index, "latest", 0, size, False, False)
         self.deserialize(slot_index, -1, damage, position, "new")
-        self.run_steps(slot_index, steps, 0.5, 0.0, "continue")
+        self.run_steps(slot_index, steps, self.model.round_trip, "continue")
         self.set_state(slot_index, "latest", 0)
         if free:
             self.free_state(slot_index, "latest", 0)
 
-    @rule(slot_index=slot, parameters=start_parameters, discrete=start_discrete)
-    def start_normally_too(self, slot_index, parameters, discrete):
-        self.start_normally(slot_index, parameters, discrete)
+    @rule(slot_index=slot, data=st.data())
+    def start_normally_rule(self, slot_index, data):
+        self.start_normally(slot_index, data.draw(self.model.start_parameters),
+                            data.draw(self.model.start_discrete))
 
-    @rule(slot_index=slot, steps=step_counts, u=valve_signals, force=forces, then=then_actions)
-    def run_steps_too(self, slot_index, steps, u, force, then):
-        self.run_steps(slot_index, steps, u, force, then)
+    @rule(slot_index=slot, data=st.data())
+    def start_normally_too(self, slot_index, data):
+        self.start_normally_rule(slot_index, data)
 
-    @rule(slot_index=slot, steps=step_counts, u=valve_signals, force=forces, then=then_actions)
-    def run_steps_again(self, slot_index, steps, u, force, then):
-        self.run_steps(slot_index, steps, u, force, then)
+    @rule(slot_index=slot, steps=step_counts, data=st.data(), then=then_actions)
+    def run_steps_rule(self, slot_index, steps, data, then):
+        self.run_steps(slot_index, steps, data.draw(self.model.step_values), then)
+
+    @rule(slot_index=slot, steps=step_counts, data=st.data(), then=then_actions)
+    def run_steps_too(self, slot_index, steps, data, then):
+        self.run_steps_rule(slot_index, steps, data, then)
+
+    @rule(slot_index=slot, steps=step_counts, data=st.data(), then=then_actions)
+    def run_steps_again(self, slot_index, steps, data, then):
+        self.run_steps_rule(slot_index, steps, data, then)
 
     # -- instantiate and free --------------------------------------------------------------------
 
     @initialize(logging_on=st.booleans())
     def first_instance(self, logging_on):
-        self.instantiate(0, b"plant", CO_SIMULATION, "good", "full", logging_on)
+        self.instantiate(0, b"instance", CO_SIMULATION, "good", "full", logging_on)
 
     @arguments(slot_index=slot,
-          name=st.sampled_from((b"plant", b"plant", b"plant", b"", None, b"%s%n%s", b"x" * 5000)),
+          name=st.sampled_from((b"instance",) * 3 + (b"", None, b"%s%n%s", b"x" * 5000)),
           fmu_type=st.sampled_from((CO_SIMULATION,) * 4 + (MODEL_EXCHANGE, 7)),
           guid=st.sampled_from(("good",) * 5 + ("wrong", "null", "prefix")),
           callbacks=st.sampled_from(("full",) * 5 + ("no_logger", "no_allocate", "no_free",
@@ -296,7 +323,8 @@ class FmiCalls(RuleBasedStateMachine):
         handle = self.lib.fmi2Instantiate(name, fmu_type, guid_text, b"file:///nowhere",
                                           pointer, 0, int(logging_on))
         self.record("fmi2Instantiate", None, "NULL" if handle is None else "instance")
-        valid = (name not in (b"", None) and fmu_type in (CO_SIMULATION, MODEL_EXCHANGE)
+        valid = (name not in (b"", None) and (fmu_type == CO_SIMULATION or (
+            fmu_type == MODEL_EXCHANGE and self.model.model_exchange))
                  and guid == "good" and callbacks in ("full", "no_logger"))
         assert (handle is not None) == valid, f"instantiate {name!r} {fmu_type} {guid} {callbacks}"
         if valid and fmu_type == MODEL_EXCHANGE:
@@ -314,6 +342,7 @@ class FmiCalls(RuleBasedStateMachine):
             return
         assert not environment.messages, "instantiate logged although all was well"
         self.instances[slot_index] = Instance(handle, environment, logger=callbacks == "full",
+                                              snapshot=fresh_snapshot(self.model),
                                               logging_on=logging_on and callbacks == "full")
 
     @arguments(slot_index=slot)
@@ -375,29 +404,26 @@ class FmiCalls(RuleBasedStateMachine):
         instance = self.pick(slot_index)
         if instance is None:
             return self.null_component("fmi2ExitInitializationMode")
-        valid = parameters_valid(instance.snapshot.values)
+        valid = self.model.parameters_valid(instance.snapshot.values)
         status = self.call(instance, "fmi2ExitInitializationMode")
         self.expect(instance, "fmi2ExitInitializationMode", status,
                     {OK, WARNING} if valid else {ERROR})
         if status in (OK, WARNING):
             instance.snapshot.mode = STEP_COMPLETE
 
-    @rule(slot_index=slot, parameters=start_parameters, discrete=start_discrete)
     def start_normally(self, slot_index, parameters, discrete=None):
-        """What an importer does to (re)start a run: reset, set-up, parameters, initialization
-        (each call checked like any other)."""
+        """What an importer does to (re)start a run: reset, set-up, parameters (parameters:
+        factors on the defaults of settable Reals, discrete: values of discrete ones),
+        initialization (each call checked like any other)."""
         if self.pick(slot_index) is not None:
             self.reset(slot_index)
         self.setup_experiment(slot_index, False, 0.0, 0.0, False, 0.0)
         instance = self.pick(slot_index)
         if instance is not None and parameters:
-            values = {name: SETTABLE[name] * factor if SETTABLE[name] else factor - 1.0
-                      for name, factor in parameters.items()}
-            values["y_start"] = min(max(values.get("y_start", SETTABLE["y_start"]), 0.0),
-                                    values.get("H", SETTABLE["H"]))
+            values = self.model.start_values_of(parameters)
             self.set_real_values(instance, list(values), list(values.values()))
         for name, value in (discrete or {}).items():
-            self.discrete_call(slot_index, [VR[name]], value, "Set")
+            self.discrete_call(slot_index, [self.model.vr[name]], value, "Set")
         self.enter_initialization(slot_index)
         self.exit_initialization(slot_index)
 
@@ -419,7 +445,7 @@ class FmiCalls(RuleBasedStateMachine):
         status = self.call(instance, "fmi2Reset")
         self.expect(instance, "fmi2Reset", status, {OK})
         if status == OK:
-            instance.snapshot = fresh_snapshot()
+            instance.snapshot = fresh_snapshot(self.model)
 
     @arguments(slot_index=slot, logging_on=st.booleans(), categories=category_lists,
           null_array=st.booleans())
@@ -452,11 +478,12 @@ class FmiCalls(RuleBasedStateMachine):
 
     def set_real_values(self, instance: Instance, names: list[str], values: list[float],
                         extra_vrs: tuple[int, ...] = ()) -> int:
-        vrs = [VR[n] for n in names] + list(extra_vrs)
+        vrs = [self.model.vr[n] for n in names] + list(extra_vrs)
         all_values = list(values) + [1.0] * len(extra_vrs)
         mode = instance.snapshot.mode
         valid = not extra_vrs and all(
-            math.isfinite(x) and (n not in PARAMETERS or mode in (INSTANTIATED, INITIALIZATION))
+            math.isfinite(x) and (n not in self.model.parameters
+                                  or mode in (INSTANTIATED, INITIALIZATION))
             for n, x in zip(names, values))
         status = self.call(instance, "fmi2SetReal", (c_uint * max(1, len(vrs)))(*vrs), len(vrs),
                            (c_double * max(1, len(vrs)))(*all_values))
@@ -468,40 +495,42 @@ class FmiCalls(RuleBasedStateMachine):
     @rule(slot_index=slot, data=st.data())
     def set_real(self, slot_index, data):
         instance = self.pick(slot_index)
-        names = data.draw(st.lists(settable_names, min_size=1, max_size=3, unique=True))
-        values = [data.draw(value_for(n)) for n in names]
-        extra = data.draw(st.sampled_from(((),) * 6 + ((999,), (VR["y"],), (VR["jerk"],),
-                                                      (VR["friction_model"],))))
+        model = self.model
+        names = data.draw(st.lists(model.settable_names, min_size=1, max_size=3, unique=True))
+        values = [data.draw(model.value_for(n)) for n in names]
+        extra = data.draw(st.sampled_from(((),) * 6 + tuple((vr,) for vr in model.not_settable)))
         if instance is None:
-            vr = (c_uint * 1)(VR[names[0]])
+            vr = (c_uint * 1)(model.vr[names[0]])
             return self.null_component("fmi2SetReal", vr, 1, (c_double * 1)(values[0]))
         self.set_real_values(instance, names, values, extra)
 
-    @rule(slot_index=slot, vrs=st.lists(any_vr, max_size=10), null_arrays=st.booleans())
-    def get_real(self, slot_index, vrs, null_arrays):
+    @rule(slot_index=slot, data=st.data(), null_arrays=st.booleans())
+    def get_real(self, slot_index, data, null_arrays):
         instance = self.pick(slot_index)
+        model = self.model
+        vrs = data.draw(st.lists(model.any_vr, max_size=10))
         n = len(vrs)
         vr_array = None if null_arrays else (c_uint * max(1, n))(*vrs)
         values = None if null_arrays else (c_double * max(1, n))()
         if instance is None:
             return self.null_component("fmi2GetReal", vr_array, n, values)
-        valid = not (null_arrays and n) and all(TYPE_OF.get(vr) == "Real" for vr in vrs)
+        valid = not (null_arrays and n) and all(model.type_of.get(vr) == "Real" for vr in vrs)
         status = self.call(instance, "fmi2GetReal", vr_array, n, values)
         self.expect(instance, "fmi2GetReal", status, {OK} if valid else {ERROR})
         if status != OK or n == 0:
             return
         for vr, x in zip(vrs, values):
-            name = NAME_OF[vr]
-            if name in SETTABLE:
+            name = model.name_of[vr]
+            if name in model.settable:
                 expected = instance.snapshot.values[name]
                 assert x == expected, f"fmi2GetReal({name}) = {x!r}, set {expected!r}"
-            elif name in STATE_OUTPUTS:
+            elif name in model.state_outputs:
                 assert math.isfinite(x), f"state {name} = {x!r}"
                 if instance.snapshot.mode == INITIALIZATION:
                     assert x == instance.snapshot.values[f"{name}_start"]
 
-    @arguments(slot_index=slot, vrs=st.lists(any_vr, max_size=3), null_arrays=st.booleans(),
-               value=discrete_values)
+    @arguments(slot_index=slot, vrs=lambda model: st.lists(model.any_vr, max_size=3),
+               null_arrays=st.booleans(), value=discrete_values)
     def other_types(self, slot_index, vrs, null_arrays, value):
         """The getters and setters of the other types, each of the six in turn with the same
         value references (a setter with the same value for each): fmi2GetInteger and
@@ -514,12 +543,12 @@ class FmiCalls(RuleBasedStateMachine):
                          for t in ("Integer", "Boolean", "String")]:
             self.other_type_call(slot_index, function, vrs, null_arrays, value)
 
-    @arguments(slot_index=slot, vrs=discrete_vrs, value=discrete_values,
+    @arguments(slot_index=slot, vrs=lambda model: model.discrete_vrs, value=discrete_values,
                io=st.sampled_from(("Set", "Set", "Get")))
     def discrete_call(self, slot_index, vrs, value, io):
         """The getter or setter that serves the discrete parameters vrs (other_types, which
         calls all six in turn, seldom sets one)."""
-        kind = "Boolean" if TYPE_OF[vrs[0]] == "Boolean" else "Integer"
+        kind = "Boolean" if self.model.type_of[vrs[0]] == "Boolean" else "Integer"
         self.other_type_call(slot_index, f"fmi2{io}{kind}", vrs, False, value)
 
     def other_type_call(self, slot_index, function, vrs, null_arrays, value):
@@ -534,18 +563,19 @@ class FmiCalls(RuleBasedStateMachine):
             return self.null_component(function, vr_array, n, values)
         served = {"Integer": ("Integer", "Enumeration"), "Boolean": ("Boolean",),
                   "String": ()}[kind]
-        valid = not (null_arrays and n) and all(TYPE_OF.get(vr) in served for vr in vrs)
+        model = self.model
+        valid = not (null_arrays and n) and all(model.type_of.get(vr) in served for vr in vrs)
         if function.startswith("fmi2Set") and n:
             valid = valid and instance.snapshot.mode in (INSTANTIATED, INITIALIZATION) \
-                and all(discrete_allowed(NAME_OF[vr], value) for vr in vrs)
+                and all(model.discrete_allowed(model.name_of[vr], value) for vr in vrs)
         status = self.call(instance, function, vr_array, n, values)
         self.expect(instance, function, status, {OK} if valid else {ERROR})
         if status != OK:
             return
         for i, vr in enumerate(vrs):
-            name = NAME_OF[vr]
+            name = model.name_of[vr]
             if function.startswith("fmi2Set"):
-                instance.snapshot.values[name] = discrete_stored(name, value)
+                instance.snapshot.values[name] = model.discrete_stored(name, value)
             else:
                 assert values[i] == instance.snapshot.values[name], \
                     f"{function}({name}) = {values[i]}, set {instance.snapshot.values[name]}"
@@ -579,14 +609,15 @@ class FmiCalls(RuleBasedStateMachine):
             assert point <= last.value <= point + h, f"last successful time {last.value}"
             snapshot.time = last.value
 
-    @rule(slot_index=slot, steps=step_counts, u=valve_signals, force=forces, then=then_actions)
-    def run_steps(self, slot_index, steps, u, force, then):
-        """A stretch of ordinary 1 ms steps with constant inputs (a force too large for the
-        model makes the solver give up: fmi2Discard), then maybe terminate."""
+    def run_steps(self, slot_index, steps, inputs, then):
+        """A stretch of ordinary 1 ms steps with constant inputs (the values of the model's
+        step_inputs; the plant: a force too large for it makes the solver give up, fmi2Discard),
+        then maybe terminate."""
         instance = self.pick(slot_index)
         if instance is None or instance.snapshot.mode != STEP_COMPLETE:
             return
-        if self.set_real_values(instance, ["U", "F_d"], [u, force]) != OK:
+        if inputs and self.set_real_values(instance, list(self.model.step_inputs),
+                                           list(inputs)) != OK:
             return
         for _ in range(steps):
             self.do_step(slot_index, "match", 1e-3, True)
@@ -629,7 +660,8 @@ class FmiCalls(RuleBasedStateMachine):
                                                      "fmi2GetRealOutputDerivatives")))
     def unsupported(self, slot_index, function):
         instance = self.pick(slot_index)
-        vr, order, value = (c_uint * 1)(VR["y"]), (c_int * 1)(1), (c_double * 1)(0.0)
+        vr = (c_uint * 1)(self.model.vr[self.model.outputs[0]])
+        order, value = (c_int * 1)(1), (c_double * 1)(0.0)
         args = {"fmi2GetDirectionalDerivative": (vr, 1, vr, 1, value, value),
                 "fmi2SetRealInputDerivatives": (vr, 1, order, value),
                 "fmi2GetRealOutputDerivatives": (vr, 1, order, value)}[function]
@@ -791,7 +823,13 @@ class FmiCalls(RuleBasedStateMachine):
 
 @pytest.fixture
 def machine(library):
-    """FmiCalls bound to the FMU's library, with fresh statistics."""
+    """FmiCalls bound to the plant's library (bound_machine)."""
+    return bound_machine(library, PLANT_FUZZ)
+
+
+def bound_machine(library, model: FuzzModel):
+    """FmiCalls bound to the model's library (opened_library), with fresh statistics."""
     lib, guid, _ = library
-    FmiCalls.lib, FmiCalls.guid, FmiCalls.stats = lib, guid.encode(), Statistics()
+    FmiCalls.lib, FmiCalls.guid, FmiCalls.model, FmiCalls.stats = (lib, guid.encode(), model,
+                                                                   Statistics())
     return FmiCalls

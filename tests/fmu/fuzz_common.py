@@ -10,7 +10,7 @@ import json
 import math
 import os
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
@@ -20,7 +20,8 @@ from hypothesis.internal.conjecture import providers
 from hypothesis.internal.constants_ast import Constants
 
 from hydrocyl.fmu.header import LOG_CATEGORIES, value_references
-from hydrocyl.models.parameters import PLANT, check_parameters, plant_variables, relations
+from hydrocyl.fmu.model import (CONTROLLER_MODEL, PLANT_MODEL, SCENARIO_SIGNALS_MODEL,
+                                FmuModel)
 
 # fmi2Status and fmi3Status have the same values
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
@@ -40,20 +41,169 @@ def sequences(default: int) -> int:
 SEQUENCES = sequences(300)   # (the FMI 2.0 fuzz's)
 STEPS = int(os.environ.get("HYDROCYL_FUZZ_STEPS", "40"))
 
-# ---- the plant's variables as the models see them -------------------------------------------
+# ---- the model under test, as the state machines see it ---------------------------------------
 
-VARIABLES = plant_variables()
-VR = value_references(PLANT)
-NAME_OF = {vr: name for name, vr in VR.items()}
-# the Real inputs and parameters (set with fmi2SetReal, fmi3SetFloat64), with their defaults
-SETTABLE = {v.name: v.start for v in VARIABLES if v.causality != "output" and not v.discrete}
-# the Integer, Boolean and Enumeration parameters (FMI 2.0: fmi2SetInteger for an Enumeration)
-DISCRETE = {v.name: v for v in VARIABLES if v.discrete}
-# value reference -> FMI 2.0 type (the derivatives der(x) are Real)
-TYPE_OF = {vr: DISCRETE[name].type if name in DISCRETE else "Real" for name, vr in VR.items()}
-START_VALUES = SETTABLE | {name: v.start for name, v in DISCRETE.items()}
-PARAMETERS = {v.name for v in VARIABLES if v.causality == "parameter"}
-STATE_OUTPUTS = ("y", "v", "p_A", "p_B", "z")   # the integrator's states: always finite
+@dataclass(frozen=True)
+class Tuning:
+    """What a fuzz knows of a model beyond its table. sensible: the range of a settable Real's
+    ordinary values (else: factors 0.5 to 2 on its default); step_inputs: the inputs a stretch of
+    steps sets, with their values (else: every input, ordinary values); round_trip: the inputs
+    of the steps between storing and restoring a state (else: their defaults); within: the
+    bounds (numbers or parameter names) a normal start keeps a start value in."""
+    sensible: dict = field(default_factory=dict)
+    step_inputs: dict | None = None
+    round_trip: tuple | None = None
+    within: dict = field(default_factory=dict)
+
+
+class FuzzModel:
+    """A model the fuzzes drive (its table: the one its FMU's modelDescription.xml is made from,
+    which the fixtures check against the FMU's), its FMI 2.0 budget of sequences and the
+    variable that selects its FMU."""
+
+    def __init__(self, model: FmuModel, tuning: Tuning, sequences: int, fmu_variable: str):
+        table = model.table
+        self.identifier = model.identifier
+        self.table = table
+        self.tuning = tuning
+        self.sequences = sequences
+        self.fmu_variable = fmu_variable
+        self.model_exchange = table.provides_model_exchange
+        self.variables = table.variables
+        self.vr = value_references(table)
+        self.name_of = {vr: name for name, vr in self.vr.items()}
+        # the Real inputs and parameters (set with fmi2SetReal, fmi3SetFloat64), with their
+        # defaults
+        self.settable = {v.name: v.start for v in self.variables
+                         if v.causality != "output" and not v.discrete}
+        # the Integer, Boolean and Enumeration parameters (FMI 2.0: fmi2SetInteger for an
+        # Enumeration)
+        self.discrete = {v.name: v for v in self.variables if v.discrete}
+        # value reference -> FMI 2.0 type (the derivatives der(x) are Real)
+        self.type_of = {vr: self.discrete[name].type if name in self.discrete else "Real"
+                        for name, vr in self.vr.items()}
+        self.start_values = self.settable | {name: v.start for name, v in self.discrete.items()}
+        self.parameters = {v.name for v in self.variables if v.causality == "parameter"}
+        # the integrator's states: always finite
+        self.state_outputs = tuple(v.name for v in self.variables if v.state)
+        self.outputs = table.output_names()
+        inputs = table.input_names()
+        given = tuning.step_inputs or {}
+        self.step_inputs = tuple(given or inputs)
+        self.step_values = st.tuples(*[given[name] if name in given else self.sensible(name)
+                                       for name in self.step_inputs])
+        self.round_trip = tuning.round_trip or tuple(self.settable[n] for n in self.step_inputs)
+        # some value references that are not of a settable Real: unknown, outputs, discrete
+        self.not_settable = (999, self.vr[self.outputs[0]], self.vr[self.outputs[-1]],
+                             self.vr[next(iter(self.discrete))])
+        self.unknown_vrs = tuple(sorted({0, max(self.vr.values()) + 1, 999, 2**31, 2**32 - 1}
+                                        - set(self.vr.values())))
+        self.any_vr = st.one_of(st.sampled_from(sorted(self.vr.values())),
+                                st.sampled_from(self.unknown_vrs))
+        # strategies
+        self.settable_names = st.sampled_from(sorted(self.settable))
+        # value references of the discrete parameters, one or two of them: the calls of the
+        # other types get these as often as any value references (of which few are theirs)
+        self.discrete_vrs = st.lists(st.sampled_from(sorted(self.vr[n] for n in self.discrete)),
+                                     min_size=1, max_size=2)
+        self.start_parameters = st.dictionaries(self.settable_names, st.floats(0.8, 1.25),
+                                                max_size=3)
+        # the discrete parameters a normal start sets: one, now and then, to a value it takes
+        # (every item of an enumeration, both of a Boolean), so that the runs visit them and
+        # still reach the deeper states
+        choices = [(name, value) for name, v in self.discrete.items()
+                   for value in ([value for _, value in v.items] if v.type == "Enumeration"
+                                 else [0, 1] if v.type == "Boolean" else [v.start])]
+        self.start_discrete = st.lists(st.sampled_from(choices), max_size=1).map(dict)
+
+    def __repr__(self) -> str:
+        return self.identifier
+
+    def discrete_allowed(self, name: str, value: int) -> bool:
+        """Whether the FMU takes ``value`` for the discrete parameter ``name`` (a Boolean: any,
+        every value but 0 is true)."""
+        variable = self.discrete[name]
+        if variable.type == "Boolean":
+            return True
+        try:
+            variable.value_of(value)
+        except ValueError:
+            return False
+        return True
+
+    def discrete_stored(self, name: str, value: int) -> int:
+        """What the FMU holds after setting ``value`` (a Boolean: 0 or 1)."""
+        return int(value != 0) if self.discrete[name].type == "Boolean" else value
+
+    def parameters_valid(self, values: dict[str, float]) -> bool:
+        """What exiting initialization mode demands: the checks and relations of the model's
+        table, as the Python side checks them, and the relations of the start values, which
+        only the FMU checks."""
+        parameters = {name: values[name] for name in self.parameters}
+        try:
+            self.table.check_parameters(parameters)
+        except ValueError:
+            return False
+        return all(relation.holds(parameters) for relation in self.table.relations
+                   if relation.start)
+
+    def sensible(self, name: str):
+        """Ordinary values of the settable Real ``name``."""
+        if name in self.tuning.sensible:
+            return st.floats(*self.tuning.sensible[name])
+        start = self.settable[name]
+        return st.floats(0.5, 2.0).map(lambda f: start * f if start else f - 1.0)
+
+    def value_for(self, name: str):
+        """The values a fuzz sets on the settable Real ``name``: mostly ordinary ones."""
+        start = self.settable[name]
+        scale = abs(start) if start else 1.0
+        sensible = self.sensible(name)
+        return st.one_of(sensible, sensible, sensible, sensible, st.sampled_from(ODD_REALS),
+                         st.sampled_from((scale * 1e6, -scale)))
+
+    def start_values_of(self, factors: dict[str, float]) -> dict[str, float]:
+        """Start values from factors on the defaults (start_parameters), the tuning's start
+        values kept within their bounds."""
+        values = {name: self.settable[name] * factor if self.settable[name] else factor - 1.0
+                  for name, factor in factors.items()}
+        merged = self.settable | values
+        for name, (low, high) in self.tuning.within.items():
+            bound = [merged[b] if isinstance(b, str) else b for b in (low, high)]
+            values[name] = min(max(merged[name], bound[0]), bound[1])
+        return values
+
+
+ODD_REALS = (math.nan, math.inf, -math.inf, 1e300, -1e300, 1e-300, 5e-324, 0.0, -1.0)
+valve_signals = st.floats(-1.0, 1.0)
+forces = st.sampled_from((0.0, 0.0, 500.0, -2e4, 1e12, 1e300))   # N
+# the models of the generic FMI layer: the plant (the fuzzes' full budget), the controller and
+# the scenario signals (a smaller one: the same generic layer under other models)
+PLANT_FUZZ = FuzzModel(PLANT_MODEL, Tuning(
+    sensible={"U": (-1.5, 1.5), "F_d": (-3e4, 3e4)}, step_inputs={"U": valve_signals,
+                                                                 "F_d": forces},
+    round_trip=(0.5, 0.0), within={"y_start": (0.0, "H")}),
+    SEQUENCES, "HYDROCYL_FUZZ_FMU")
+FUZZ_MODELS = (
+    PLANT_FUZZ,
+    FuzzModel(CONTROLLER_MODEL, Tuning(),
+              int(os.environ.get("HYDROCYL_FUZZ_CONTROLLER_SEQUENCES", 40)),
+              "HYDROCYL_FUZZ_CONTROLLER_FMU"),
+    FuzzModel(SCENARIO_SIGNALS_MODEL, Tuning(),
+              int(os.environ.get("HYDROCYL_FUZZ_SCENARIO_SEQUENCES", 40)),
+              "HYDROCYL_FUZZ_SCENARIO_FMU"))
+
+# the plant's, for the FMI 3.0 fuzz (fmi3_state_machine.py and its calls)
+VR, NAME_OF, SETTABLE, TYPE_OF = (PLANT_FUZZ.vr, PLANT_FUZZ.name_of, PLANT_FUZZ.settable,
+                                  PLANT_FUZZ.type_of)
+START_VALUES, PARAMETERS, STATE_OUTPUTS = (PLANT_FUZZ.start_values, PLANT_FUZZ.parameters,
+                                           PLANT_FUZZ.state_outputs)
+discrete_vrs, start_parameters, start_discrete = (PLANT_FUZZ.discrete_vrs,
+                                                  PLANT_FUZZ.start_parameters,
+                                                  PLANT_FUZZ.start_discrete)
+discrete_allowed, discrete_stored = PLANT_FUZZ.discrete_allowed, PLANT_FUZZ.discrete_stored
+parameters_valid, value_for = PLANT_FUZZ.parameters_valid, PLANT_FUZZ.value_for
+start_values = PLANT_FUZZ.start_values_of
 
 
 @dataclass
@@ -67,42 +217,8 @@ class Snapshot:
         return Snapshot(self.mode, self.time, dict(self.values))
 
 
-def discrete_allowed(name: str, value: int) -> bool:
-    """Whether the FMU takes ``value`` for the discrete parameter ``name`` (a Boolean: any, every
-    value but 0 is true)."""
-    variable = DISCRETE[name]
-    if variable.type == "Boolean":
-        return True
-    try:
-        variable.value_of(value)
-    except ValueError:
-        return False
-    return True
-
-
-def discrete_stored(name: str, value: int) -> int:
-    """What the FMU holds after setting ``value`` (a Boolean: 0 or 1)."""
-    return int(value != 0) if DISCRETE[name].type == "Boolean" else value
-
-
-# value references of the discrete parameters, one or two of them: the calls of the other types
-# get these as often as any value references (of which few are theirs)
-discrete_vrs = st.lists(st.sampled_from(sorted(VR[name] for name in DISCRETE)), min_size=1,
-                        max_size=2)
 # the values a fuzz sets on a discrete parameter: every enumeration's items, some that are none
 discrete_values = st.sampled_from((0, 1, 2, 1, 0, -1, 3, 2**31 - 1, -2**31))
-
-
-def parameters_valid(values: dict[str, float]) -> bool:
-    """What exiting initialization mode demands: the checks and relations of models/plant.toml, as
-    the Python side checks them, and the relations of the start values, which only the FMU
-    checks."""
-    parameters = {name: values[name] for name in PARAMETERS}
-    try:
-        check_parameters(parameters)
-    except ValueError:
-        return False
-    return all(relation.holds(parameters) for relation in relations() if relation.start)
 
 
 # ---- statistics, summary, log messages -------------------------------------------------------
@@ -195,48 +311,16 @@ def check_log(messages, enabled, function: str, status: int | None, *,
 
 SLOTS = 2
 slot = st.sampled_from((0, 0, 0, 1))   # mostly the first instance, sometimes a second
-ODD_REALS = (math.nan, math.inf, -math.inf, 1e300, -1e300, 1e-300, 5e-324, 0.0, -1.0)
 
 
-def value_for(name: str):
-    start = SETTABLE[name]
-    scale = abs(start) if start else 1.0
-    sensible = st.floats(0.5, 2.0).map(lambda f: start * f if start else f - 1.0)
-    if name == "U":
-        sensible = st.floats(-1.5, 1.5)
-    elif name == "F_d":
-        sensible = st.floats(-3e4, 3e4)
-    return st.one_of(sensible, sensible, sensible, sensible, st.sampled_from(ODD_REALS),
-                     st.sampled_from((scale * 1e6, -scale)))
 
-
-def start_values(parameters: dict[str, float]) -> dict[str, float]:
-    """Start values from factors on the defaults (start_parameters), y_start kept in the
-    stroke."""
-    values = {name: SETTABLE[name] * factor if SETTABLE[name] else factor - 1.0
-              for name, factor in parameters.items()}
-    values["y_start"] = min(max(values.get("y_start", SETTABLE["y_start"]), 0.0),
-                            values.get("H", SETTABLE["H"]))
-    return values
-
-
-settable_names = st.sampled_from(sorted(SETTABLE))
 step_sizes = st.sampled_from((1e-3, 1e-3, 1e-3, 1e-2, 1e-2, 0.1, 1e-7, 1.0, 10.0, 0.0, -1e-3,
                               1e-300, 5e-324, 1e300, math.nan, math.inf, -math.inf))
 point_offsets = st.sampled_from(("match", "match", "match", "rounding", "ahead", "behind", "nan",
                                  "inf"))
 category_lists = st.lists(st.sampled_from(CATEGORIES + ("logFoo", "", "%s%s%s%n", "100%", None)),
                           max_size=4)
-start_parameters = st.dictionaries(settable_names, st.floats(0.8, 1.25), max_size=3)
-# the discrete parameters a normal start sets: one, now and then, to a value it takes (every
-# friction model and solver), so that the runs visit them and still reach the deeper states
-START_CHOICES = [(name, value) for name, v in DISCRETE.items()
-                 for value in ([value for _, value in v.items] if v.type == "Enumeration"
-                               else [0, 1] if v.type == "Boolean" else [v.start])]
-start_discrete = st.lists(st.sampled_from(START_CHOICES), max_size=1).map(dict)
 step_counts = st.integers(1, 20)
-valve_signals = st.floats(-1.0, 1.0)
-forces = st.sampled_from((0.0, 0.0, 500.0, -2e4, 1e12, 1e300))   # N
 then_actions = st.sampled_from(("continue", "continue", "terminate"))
 serial_sizes = st.sampled_from(("exact", "exact", "exact", "short", "long", "zero"))
 damages = st.sampled_from(("none", "none", "none", "truncate", "extend", "flip", "random", "empty",

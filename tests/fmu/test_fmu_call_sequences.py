@@ -40,7 +40,7 @@ def test_a_normal_start_exits_initialization_ok(calls):
 
 def test_a_chamber_pressure_below_zero_warns_once(calls):
     calls.start_normally(0, {})
-    calls.run_steps(0, 20, 1.0, CAVITATING_FORCE, "continue")
+    calls.run_steps(0, 20, (1.0, CAVITATING_FORCE), "continue")
     assert calls.outcomes["fmi2DoStep Warning"] == 1
     assert calls.outcomes["fmi2DoStep OK"] == 19
     warnings = [m for m in calls.instances[0].environment.messages if m.status == WARNING]
@@ -50,7 +50,7 @@ def test_a_chamber_pressure_below_zero_warns_once(calls):
 
 def test_a_step_the_solver_cannot_finish_is_discarded_and_the_run_can_end(calls):
     calls.start_normally(0, {})
-    calls.run_steps(0, 5, 0.0, UNSOLVABLE_FORCE, "terminate")
+    calls.run_steps(0, 5, (0.0, UNSOLVABLE_FORCE), "terminate")
     assert calls.outcomes["fmi2DoStep Discard"] == 1
     assert calls.outcomes["fmi2GetRealStatus OK"] == 1   # (the last successful time)
     assert calls.outcomes["fmi2Terminate OK"] == 1
@@ -60,18 +60,18 @@ def test_a_step_the_solver_cannot_finish_is_discarded_and_the_run_can_end(calls)
 @pytest.mark.parametrize("failure", ["error", "discard"])
 def test_a_state_stored_before_a_failure_restores_the_run(calls, failure):
     calls.start_normally(0, {})
-    calls.run_steps(0, 3, 0.5, 0.0, "continue")
+    calls.run_steps(0, 3, (0.5, 0.0), "continue")
     calls.get_state(0, "new", 0)
     if failure == "error":
         calls.do_step(0, "behind", 1e-3, True)   # a communication point that is not the FMU's
         assert mode(calls) == ERROR_STATE
     else:
-        calls.run_steps(0, 1, 0.5, UNSOLVABLE_FORCE, "continue")
+        calls.run_steps(0, 1, (0.5, UNSOLVABLE_FORCE), "continue")
         assert mode(calls) == STEP_FAILED
     calls.set_state(0, "latest", 0)
     assert calls.outcomes["fmi2SetFMUstate OK"] == 1
     assert mode(calls) == STEP_COMPLETE
-    calls.run_steps(0, 3, 0.5, 0.0, "continue")
+    calls.run_steps(0, 3, (0.5, 0.0), "continue")
     assert calls.outcomes["fmi2DoStep OK"] == 6
     calls.free_state(0, "latest", 0)
     assert calls.outcomes["fmi2FreeFMUstate OK"] == 1
@@ -79,7 +79,7 @@ def test_a_state_stored_before_a_failure_restores_the_run(calls, failure):
 
 def test_a_serialized_state_deserializes_and_restores(calls):
     calls.start_normally(0, {"m": 0.9})
-    calls.run_steps(0, 4, -0.3, 500.0, "continue")
+    calls.run_steps(0, 4, (-0.3, 500.0), "continue")
     calls.state_round_trip(0, "exact", "none", 0, 5, True)
     for outcome in ("fmi2GetFMUstate OK", "fmi2SerializedFMUstateSize OK",
                     "fmi2SerializeFMUstate OK", "fmi2DeSerializeFMUstate OK",
@@ -101,7 +101,7 @@ def test_unknown_log_categories_warn_and_the_known_ones_apply(calls):
 def test_these_sequences_reach_every_state_of_the_machine(calls):
     calls.enter_initialization(0)
     calls.exit_initialization(0)
-    calls.run_steps(0, 1, 0.0, UNSOLVABLE_FORCE, "terminate")
+    calls.run_steps(0, 1, (0.0, UNSOLVABLE_FORCE), "terminate")
     calls.reset(0)
     calls.terminate(0)   # not allowed in instantiated: error
     assert mode(calls) == ERROR_STATE

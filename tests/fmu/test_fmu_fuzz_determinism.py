@@ -1,5 +1,6 @@
-"""The FMI call-sequence fuzzes (tests/fmu/test_fmu_fuzz.py: FMI 2.0; tests/fmu/test_fmu3_fuzz.py:
-FMI 3.0, both of its runs) make the same calls whatever ran before them in the process. In a
+"""The FMI call-sequence fuzzes (tests/fmu/test_fmu_fuzz.py: FMI 2.0, its run of each model;
+tests/fmu/test_fmu3_fuzz.py: FMI 3.0, both of its runs) make the same calls whatever ran before
+them in the process. In a
 suite, the tests before them have imported the project's modules (Hypothesis reads literals from
 the modules loaded) and allocated and freed memory (FMU states get other addresses): each fuzz
 is run alone and after both, in fresh interpreters, and the digests of their calls (function,
@@ -13,6 +14,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from fuzz_common import FUZZ_MODELS
 
 TESTS = Path(__file__).parent
 SEQUENCES = 40
@@ -35,27 +38,29 @@ if sys.argv[1] == "after_the_rest":
         libc.free(block)
 sys.exit(pytest.main([sys.argv[2], "-q", "-p", "no:randomly", "-p", "no:cacheprovider"]))
 """
-# each fuzz: its test, the variable that names its summary file, its runs (None: the summary is
-# the one run's; else the summary holds an entry per run)
+# each fuzz: its test, the variable that names its summary file, its runs (the summary holds an
+# entry per run)
 FUZZES = {
-    "fmi2": ("test_fmu_fuzz.py::test_random_fmi_call_sequences_keep_the_state_machine",
-             "HYDROCYL_FUZZ_SUMMARY", None),
+    "fmi2": ("test_fmu_fuzz.py", "HYDROCYL_FUZZ_SUMMARY",
+             tuple(model.identifier for model in FUZZ_MODELS)),
     "fmi3": ("test_fmu3_fuzz.py", "HYDROCYL_FUZZ3_SUMMARY", ("co-simulation", "model-exchange")),
 }
+BUDGETS = ("HYDROCYL_FUZZ_SEQUENCES", "HYDROCYL_FUZZ_CONTROLLER_SEQUENCES",
+           "HYDROCYL_FUZZ_SCENARIO_SEQUENCES")
 
 
-def fuzz_summaries(fuzz: str, order: str, tmp_path: Path) -> dict[str | None, dict]:
+def fuzz_summaries(fuzz: str, order: str, tmp_path: Path) -> dict[str, dict]:
     """The summary of each run of the fuzz, run in a fresh interpreter."""
     test, summary_variable, runs = FUZZES[fuzz]
     summary = tmp_path / f"{fuzz}-{order}.json"
-    environment = dict(os.environ, HYDROCYL_FUZZ_SEQUENCES=str(SEQUENCES),
+    environment = dict(os.environ, **{budget: str(SEQUENCES) for budget in BUDGETS},
                        **{summary_variable: str(summary)})
     result = subprocess.run([sys.executable, "-c", RUN_FUZZ, order, str(TESTS / test)],
                             env=environment, cwd=TESTS.parents[1], capture_output=True, text=True,
                             timeout=600)
     assert result.returncode == 0, f"fuzz run {order} failed:\n{result.stdout}{result.stderr}"
     written = json.loads(summary.read_text())
-    return {None: written} if runs is None else {run: written[run] for run in runs}
+    return {run: written[run] for run in runs}
 
 
 @pytest.mark.parametrize("fuzz", list(FUZZES))

@@ -17,7 +17,8 @@ import random
 from collections import Counter
 from ctypes import byref, c_double, c_int, c_size_t, c_void_p
 
-from fmi2_state_machine import DISCARD, ERROR, MODEL_EXCHANGE, OK, STATUS_NAMES, VR, WARNING
+from fmi2_state_machine import DISCARD, ERROR, MODEL_EXCHANGE, OK, STATUS_NAMES, WARNING
+from fuzz_common import VR
 from support import Environment
 
 
