@@ -62,11 +62,11 @@ def fmu_path() -> Path:
 
 
 @cache
-def controller_fmu_path() -> Path:
-    """The controller FMU as `hydrocyl build-fmu --model fmu_src/AdaptiveController` builds it
-    (skipped when up to date), once per process."""
-    path = built_fmu(2, CONTROLLER_IDENTIFIER)
-    build_fmu(path, model=CONTROLLER_MODEL)
+def controller_fmu_path(fmi_version: int = 2) -> Path:
+    """The controller FMU of ``fmi_version`` as `hydrocyl build-fmu --model
+    fmu_src/AdaptiveController` builds it (skipped when up to date), once per process."""
+    path = built_fmu(fmi_version, CONTROLLER_IDENTIFIER)
+    (build_fmu if fmi_version == 2 else build_fmu3)(path, model=CONTROLLER_MODEL)
     return path
 
 

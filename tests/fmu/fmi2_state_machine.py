@@ -35,8 +35,8 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, rule
 
 from fuzz_common import (CATEGORIES, CATEGORY_STATUS, DISCARD, ERROR, OK, PLANT_FUZZ, SLOTS,
                          STATUS_NAMES, WARNING, FuzzModel, Snapshot, Statistics, arguments,
-                         category_lists, damages, discrete_values, point_offsets, serial_sizes,
-                         slot, state_refs, step_counts, step_sizes, then_actions)
+                         category_lists, damages, discrete_values, point_offsets, run_one_of,
+                         serial_sizes, slot, state_refs, step_counts, step_sizes, then_actions)
 from hydrocyl.paths import BUILD_DIR
 from support import (SIGNATURES, Environment, Message, controller_fmu_path, fmu_path, libc,
                      load_library, scenario_signals_fmu_path)
@@ -231,19 +231,11 @@ class FmiCalls(RuleBasedStateMachine):
     # Hypothesis picks its rules uniformly; the calls are grouped into rules so that the ones that
     # reach the deeper states (a normal start, stretches of steps) come up often enough.
 
-    def run_one_of(self, data, methods) -> None:
-        """One of the methods with its arguments (a strategy given as a function: of the
-        model)."""
-        method = data.draw(st.sampled_from(methods), label="call")
-        method(**{name: data.draw(strategy(self.model) if callable(strategy) else strategy,
-                                  label=name)
-                  for name, strategy in method.strategies.items()})
-
     @rule(data=st.data())
     def lifecycle_call(self, data):
-        self.run_one_of(data, (self.instantiate, self.free_instance, self.setup_experiment,
-                               self.enter_initialization, self.exit_initialization,
-                               self.terminate, self.reset))
+        run_one_of(data, (self.instantiate, self.free_instance, self.setup_experiment,
+                          self.enter_initialization, self.exit_initialization, self.terminate,
+                          self.reset), self.model)
 
     @rule(data=st.data())
     def lifecycle_call_too(self, data):
@@ -251,8 +243,8 @@ class FmiCalls(RuleBasedStateMachine):
 
     @rule(data=st.data())
     def fmu_state_call(self, data):
-        self.run_one_of(data, (self.get_state, self.set_state, self.free_state, self.serialize,
-                               self.deserialize))
+        run_one_of(data, (self.get_state, self.set_state, self.free_state, self.serialize,
+                          self.deserialize), self.model)
 
     @rule(data=st.data())
     def fmu_state_call_too(self, data):
@@ -260,9 +252,8 @@ class FmiCalls(RuleBasedStateMachine):
 
     @rule(data=st.data())
     def other_call(self, data):
-        self.run_one_of(data, (self.cancel_step, self.get_status, self.unsupported,
-                               self.other_types, self.discrete_call, self.version,
-                               self.set_debug_logging))
+        run_one_of(data, (self.cancel_step, self.get_status, self.unsupported, self.other_types,
+                          self.discrete_call, self.version, self.set_debug_logging), self.model)
 
     @rule(slot_index=slot, size=serial_sizes, damage=damages, position=st.integers(0, 10**6),
           steps=step_counts, free=st.booleans())

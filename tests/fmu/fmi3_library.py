@@ -87,13 +87,14 @@ def fmu3_path() -> Path:
     return DEFAULT_FMU3
 
 
-def load_fmi3_library(fmu: Path) -> ctypes.CDLL:
-    """The FMU's binary for this platform, every function's signature set."""
+def load_fmi3_library(fmu: Path, identifier: str = PLANT_IDENTIFIER) -> ctypes.CDLL:
+    """The binary for this platform of the FMU (of the model ``identifier``), every function's
+    signature set."""
     directory = tempfile.mkdtemp(prefix="hydrocyl-fmu3-")
     try:
         with zipfile.ZipFile(fmu) as archive:
             archive.extractall(directory)
-        loaded = ctypes.CDLL(str(Path(directory) / "binaries" / PLATFORM / f"{PLANT_IDENTIFIER}.so"))
+        loaded = ctypes.CDLL(str(Path(directory) / "binaries" / PLATFORM / f"{identifier}.so"))
     finally:
         shutil.rmtree(directory, ignore_errors=True)   # (the loaded library stays mapped)
     for name, (restype, argtypes) in SIGNATURES.items():

@@ -1,6 +1,8 @@
 """A model of the FMI 3.0 state machine (FMI 3.0 section 2.3: the common states, model exchange's
-Event and Continuous-Time Mode, co-simulation's Step Mode) and checked ctypes calls of the plant
-FMU's FMI 3.0 C API, for the random call sequences of tests/fmu/test_fmu3_fuzz.py.
+Event and Continuous-Time Mode, co-simulation's Step Mode) and checked ctypes calls of the FMI 3.0
+C API of an FMU of the generic FMI layer (any of fuzz_common.FUZZ_MODELS; the controller and
+the scenario signals offer co-simulation only), for the random call sequences of
+tests/fmu/test_fmu3_fuzz.py.
 
 The FMU's model description decides which states exist (checked by the fixture): no structural
 parameters, so no Configuration Mode; co-simulation with hasEventMode = false, so no Event Mode in
@@ -29,19 +31,16 @@ from ctypes import c_char_p, c_double, c_uint32
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import pytest
 from fmpy import read_model_description
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize
 
 from fmi3_library import (INTERMEDIATE_UPDATE, LOG, NOT_OFFERED, OTHER_TYPES, SIGNATURES,
                           IntermediateImporter, fmu3_path, load_fmi3_library)
-from fuzz_common import (CATEGORIES, DISCARD, ERROR, OK, SLOTS, START_VALUES, STATE_OUTPUTS,
-                         STATUS_NAMES, VR, WARNING, Snapshot, Statistics, arguments,
-                         category_lists, check_log, parameters_valid, slot)
-from hydrocyl.fmu.fmi3 import event_indicator_value_references, time_value_reference
-from hydrocyl.models.parameters import PLANT
+from fuzz_common import (CATEGORIES, DISCARD, ERROR, OK, SLOTS, STATUS_NAMES, WARNING, FuzzModel,
+                         Snapshot, Statistics, arguments, category_lists, check_log, slot)
 from hydrocyl.paths import BUILD_DIR
+from support import controller_fmu_path, scenario_signals_fmu_path
 
 SUMMARY = Path(os.environ.get("HYDROCYL_FUZZ3_SUMMARY", BUILD_DIR / "fmu3-fuzz-summary.json"))
 
@@ -97,18 +96,11 @@ MODEL_EXCHANGE_ONLY = frozenset({
 # equations (a state outside the model's range: the integrator retries a smaller step)
 DISCARDING = {"fmi3DoStep", "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators"}
 
-TIME_VR = time_value_reference()
-INDICATOR_VRS = tuple(sorted(event_indicator_value_references(PLANT).values()))
-N_STATES, N_INDICATORS = len(STATE_OUTPUTS), len(INDICATOR_VRS)
-KNOWN_VRS = tuple(sorted(VR.values())) + (TIME_VR,) + INDICATOR_VRS
-UNKNOWN_VRS = tuple(sorted({max(KNOWN_VRS) + 1, 999, 2000, 2**31, 2**32 - 1} - set(KNOWN_VRS)))
-any_vr = st.one_of(st.sampled_from(KNOWN_VRS), st.sampled_from(UNKNOWN_VRS))
 ENVIRONMENT = 0x5EED   # the instanceEnvironment passed: the logger must get it back
-INTERMEDIATE_INPUTS = (0.25, 150.0)   # U (1) and F_d (N) an intermediate update sets
 
 
-def fresh_snapshot() -> Snapshot:
-    return Snapshot(INSTANTIATED, 0.0, dict(START_VALUES))
+def fresh_snapshot(model: FuzzModel) -> Snapshot:
+    return Snapshot(INSTANTIATED, 0.0, dict(model.start_values))
 
 
 @dataclass
@@ -138,7 +130,7 @@ class Instance:
     logger: Logger
     model_exchange: bool
     has_logger: bool
-    snapshot: Snapshot = field(default_factory=fresh_snapshot)
+    snapshot: Snapshot
     logging_on: bool = False
     categories: set[str] = field(default_factory=lambda: set(CATEGORIES))
     # the importer's intermediateUpdate callback, when it gave one and required the inputs
@@ -163,6 +155,7 @@ class Fmi3Calls(RuleBasedStateMachine):
 
     lib: ctypes.CDLL
     token: bytes
+    model: FuzzModel
     stats: Statistics
     first_model_exchange: bool
 
@@ -228,11 +221,11 @@ class Fmi3Calls(RuleBasedStateMachine):
                 intermediate=st.sampled_from((None,) * 5 + ("set",) * 2
                                              + IntermediateImporter.KINDS[1:]))
     def first_instance(self, logging_on, intermediate):
-        self.instantiate(0, b"plant", self.first_model_exchange, "good", True, logging_on,
+        self.instantiate(0, b"instance", self.first_model_exchange, "good", True, logging_on,
                          False, False, "inputs" if intermediate else "none", intermediate)
 
     @arguments(slot_index=slot,
-               name=st.sampled_from((b"plant",) * 3 + (b"", None, b"%s%n", b"x" * 5000)),
+               name=st.sampled_from((b"instance",) * 3 + (b"", None, b"%s%n", b"x" * 5000)),
                # (None: scheduled execution)
                model_exchange=st.sampled_from((False, True, False, True, None)),
                token=st.sampled_from(("good",) * 5 + ("wrong", "null", "prefix")),
@@ -243,7 +236,8 @@ class Fmi3Calls(RuleBasedStateMachine):
                intermediate=st.sampled_from((None, None) + IntermediateImporter.KINDS))
     def instantiate(self, slot_index, name, model_exchange, token, has_logger, logging_on,
                     event_mode_used, early_return_allowed, required, intermediate):
-        """required: the requiredIntermediateVariables (none, an output, the inputs U and F_d);
+        """required: the requiredIntermediateVariables (none, an output, the model's step
+        inputs, the plant's U and F_d; a model without inputs: none);
         intermediate: what the intermediateUpdate callback does (IntermediateImporter.KINDS;
         None: no callback). The FMU serves intermediate inputs only, through a callback."""
         if self.instances[slot_index] is not None:
@@ -253,6 +247,9 @@ class Fmi3Calls(RuleBasedStateMachine):
         token_text = {"good": self.token, "wrong": b"{00000000-0000-0000-0000-000000000000}",
                       "null": None, "prefix": self.token[:-1]}[token]
         callback = logger.callback if has_logger else LOG()
+        model = self.model
+        names = {"none": [], "output": [model.outputs[0]],
+                 "inputs": list(model.step_inputs)}[required]   # (co-simulation's)
         if model_exchange is None:   # (no ScheduledExecution interface: never an instance)
             function = "fmi3InstantiateScheduledExecution"
             handle = self.lib.fmi3InstantiateScheduledExecution(
@@ -263,19 +260,19 @@ class Fmi3Calls(RuleBasedStateMachine):
                                                            logging_on, ENVIRONMENT, callback)
         else:
             function = "fmi3InstantiateCoSimulation"
-            names = {"none": [], "output": ["y"], "inputs": ["U", "F_d"]}[required]
             importer = None if intermediate is None else IntermediateImporter(
-                self.lib, intermediate, {VR["U"]: INTERMEDIATE_INPUTS[0],
-                                         VR["F_d"]: INTERMEDIATE_INPUTS[1]}, VR["m"])
+                self.lib, intermediate, {model.vr[n]: x for n, x in model.intermediate.items()},
+                model.vr[model.a_parameter])
             handle = self.lib.fmi3InstantiateCoSimulation(
                 name, token_text, None, False, logging_on, event_mode_used, early_return_allowed,
-                (c_uint32 * 2)(*[VR[n] for n in names]), len(names), ENVIRONMENT, callback,
+                (c_uint32 * max(1, len(names)))(*[model.vr[n] for n in names]), len(names),
+                ENVIRONMENT, callback,
                 importer.callback if importer else INTERMEDIATE_UPDATE())   # (NULL)
         self.stats.record(function, None, "NULL" if handle is None else "instance")
-        intermediate_valid = required == "none" or (required == "inputs"
-                                                    and intermediate is not None)
+        intermediate_valid = not names or (required == "inputs" and intermediate is not None)
         valid = name is not None and token == "good" and model_exchange is not None and (
-            model_exchange or (not event_mode_used and intermediate_valid))
+            (model_exchange and model.model_exchange)
+            or (not model_exchange and not event_mode_used and intermediate_valid))
         assert (handle is not None) == valid, \
             f"{function} {name!r} {token} event mode {event_mode_used} {required} {intermediate}"
         assert logger.environments <= {ENVIRONMENT}, "logged with another instanceEnvironment"
@@ -286,8 +283,9 @@ class Fmi3Calls(RuleBasedStateMachine):
             return
         assert not logger.messages, f"{function} logged although all was well"
         self.instances[slot_index] = Instance(handle, logger, model_exchange, has_logger,
+                                              snapshot=fresh_snapshot(self.model),
                                               logging_on=logging_on and has_logger)
-        if not model_exchange and required == "inputs":
+        if not model_exchange and names and required == "inputs":
             importer.handle = handle
             self.loggers.append(importer)   # (kept alive, as the loggers)
             self.instances[slot_index].intermediate = importer
@@ -330,7 +328,7 @@ class Fmi3Calls(RuleBasedStateMachine):
         instance = self.pick(slot_index)
         if instance is None:
             return self.null_instance("fmi3ExitInitializationMode")
-        valid = parameters_valid(instance.snapshot.values)
+        valid = self.model.parameters_valid(instance.snapshot.values)
         if self.checked(instance, "fmi3ExitInitializationMode",
                         {OK, WARNING} if valid else {ERROR}) != ERROR:
             instance.snapshot.mode = EVENT if instance.model_exchange else STEP
@@ -349,7 +347,7 @@ class Fmi3Calls(RuleBasedStateMachine):
     @arguments(slot_index=slot)
     def reset(self, slot_index):
         if self.simple_call(slot_index, "fmi3Reset", {OK}) == OK:
-            self.pick(slot_index).snapshot = fresh_snapshot()
+            self.pick(slot_index).snapshot = fresh_snapshot(self.model)
 
     @arguments(slot_index=slot, logging_on=st.booleans(), categories=category_lists,
                null_array=st.booleans())
@@ -388,15 +386,25 @@ class Fmi3Calls(RuleBasedStateMachine):
         assert self.lib.fmi3GetVersion() == b"3.0"
 
 
-@pytest.fixture(scope="module")
-def fmi3_library():
-    """The FMI 3.0 library (HYDROCYL_FUZZ_FMU3: another build, as in tests/fmu/test_fmu3.py), its
-    instantiation token and the FMU's path; the description must declare what the model
-    assumes."""
-    fmu = Path(os.environ.get("HYDROCYL_FUZZ_FMU3") or fmu3_path())
+# the FMI 3.0 FMU each model's fuzz drives by default (the variable of its FuzzModel selects
+# another)
+DEFAULT_FMU3S = {"HydraulicCylinderLuGre": fmu3_path,
+                 "AdaptiveController": lambda: controller_fmu_path(3),
+                 "ScenarioSignals": lambda: scenario_signals_fmu_path(3)}
+
+
+def opened_fmi3_library(model: FuzzModel):
+    """The model's FMI 3.0 library (its variable's FMU, as in tests/fmu/test_fmu3.py, else the
+    build's), its instantiation token and the FMU's path; the description must declare what the
+    state machine assumes and the variables of the model's table."""
+    fmu = Path(os.environ.get(model.fmu3_variable) or DEFAULT_FMU3S[model.identifier]())
     description = read_model_description(str(fmu))
     assert not [v for v in description.modelVariables if v.causality == "structuralParameter"], \
         "structural parameters: the model has no Configuration Mode"
     assert not description.coSimulation.hasEventMode, "the model has no co-simulation Event Mode"
-    assert description.numberOfEventIndicators == N_INDICATORS
-    yield load_fmi3_library(fmu), description.guid, fmu
+    assert (description.modelExchange is not None) == model.model_exchange
+    assert description.numberOfEventIndicators == model.n_indicators
+    described = {v.name: v.valueReference for v in description.modelVariables}
+    assert all(described.get(name) == vr for name, vr in model.vr.items()), \
+        f"{fmu}: the model description's variables are not those of {model.table}"
+    return load_fmi3_library(fmu, model.identifier), description.guid, fmu

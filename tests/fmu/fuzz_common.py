@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 from hypothesis.internal.conjecture import providers
 from hypothesis.internal.constants_ast import Constants
 
+from hydrocyl.fmu.fmi3 import event_indicator_value_references, time_value_reference
 from hydrocyl.fmu.header import LOG_CATEGORIES, value_references
 from hydrocyl.fmu.model import (CONTROLLER_MODEL, PLANT_MODEL, SCENARIO_SIGNALS_MODEL,
                                 FmuModel)
@@ -49,25 +50,28 @@ class Tuning:
     ordinary values (else: factors 0.5 to 2 on its default); step_inputs: the inputs a stretch of
     steps sets, with their values (else: every input, ordinary values); round_trip: the inputs
     of the steps between storing and restoring a state (else: their defaults); within: the
-    bounds (numbers or parameter names) a normal start keeps a start value in."""
+    bounds (numbers or parameter names) a normal start keeps a start value in; intermediate:
+    the values of step_inputs an FMI 3.0 intermediate update sets (else round_trip's)."""
     sensible: dict = field(default_factory=dict)
     step_inputs: dict | None = None
     round_trip: tuple | None = None
     within: dict = field(default_factory=dict)
+    intermediate: tuple | None = None
 
 
 class FuzzModel:
     """A model the fuzzes drive (its table: the one its FMU's modelDescription.xml is made from,
     which the fixtures check against the FMU's), its FMI 2.0 budget of sequences and the
-    variable that selects its FMU."""
+    variables that select its FMI 2.0 and FMI 3.0 FMUs."""
 
-    def __init__(self, model: FmuModel, tuning: Tuning, sequences: int, fmu_variable: str):
+    def __init__(self, model: FmuModel, tuning: Tuning, sequences: int, fmu_variable: str,
+                 fmu3_variable: str):
         table = model.table
         self.identifier = model.identifier
         self.table = table
         self.tuning = tuning
         self.sequences = sequences
-        self.fmu_variable = fmu_variable
+        self.fmu_variable, self.fmu3_variable = fmu_variable, fmu3_variable
         self.model_exchange = table.provides_model_exchange
         self.variables = table.variables
         self.vr = value_references(table)
@@ -115,6 +119,26 @@ class FuzzModel:
                    for value in ([value for _, value in v.items] if v.type == "Enumeration"
                                  else [0, 1] if v.type == "Boolean" else [v.start])]
         self.start_discrete = st.lists(st.sampled_from(choices), max_size=1).map(dict)
+        # FMI 3.0: time and the event indicators have value references too
+        self.time_vr = time_value_reference()
+        self.indicator_vrs = tuple(sorted(event_indicator_value_references(table).values()))
+        self.n_states, self.n_indicators = len(self.state_outputs), len(self.indicator_vrs)
+        self.known_vrs3 = tuple(sorted(self.vr.values())) + (self.time_vr,) + self.indicator_vrs
+        self.unknown_vrs3 = tuple(sorted({max(self.known_vrs3) + 1, 999, 2000, 2**31, 2**32 - 1}
+                                         - set(self.known_vrs3)))
+        self.any_vr3 = st.one_of(st.sampled_from(self.known_vrs3),
+                                 st.sampled_from(self.unknown_vrs3))
+        self.not_settable3 = (999, self.vr[self.outputs[0]], self.time_vr,
+                              *self.indicator_vrs[:1], self.vr[next(iter(self.discrete))])
+        self.intermediate = dict(zip(self.step_inputs, tuning.intermediate or self.round_trip))
+        # a Real parameter, which an intermediate update must not set
+        self.a_parameter = next(v.name for v in self.variables
+                                if v.causality == "parameter" and not v.discrete)
+        # (names, values) of settable Reals
+        self.assignments = st.lists(self.settable_names, min_size=1, max_size=3,
+                                    unique=True).flatmap(
+            lambda names: st.tuples(st.just(names), st.tuples(*[self.value_for(n)
+                                                                 for n in names])))
 
     def __repr__(self) -> str:
         return self.identifier
@@ -182,28 +206,16 @@ forces = st.sampled_from((0.0, 0.0, 500.0, -2e4, 1e12, 1e300))   # N
 PLANT_FUZZ = FuzzModel(PLANT_MODEL, Tuning(
     sensible={"U": (-1.5, 1.5), "F_d": (-3e4, 3e4)}, step_inputs={"U": valve_signals,
                                                                  "F_d": forces},
-    round_trip=(0.5, 0.0), within={"y_start": (0.0, "H")}),
-    SEQUENCES, "HYDROCYL_FUZZ_FMU")
+    round_trip=(0.5, 0.0), within={"y_start": (0.0, "H")}, intermediate=(0.25, 150.0)),
+    SEQUENCES, "HYDROCYL_FUZZ_FMU", "HYDROCYL_FUZZ_FMU3")
 FUZZ_MODELS = (
     PLANT_FUZZ,
     FuzzModel(CONTROLLER_MODEL, Tuning(),
               int(os.environ.get("HYDROCYL_FUZZ_CONTROLLER_SEQUENCES", 40)),
-              "HYDROCYL_FUZZ_CONTROLLER_FMU"),
+              "HYDROCYL_FUZZ_CONTROLLER_FMU", "HYDROCYL_FUZZ_CONTROLLER_FMU3"),
     FuzzModel(SCENARIO_SIGNALS_MODEL, Tuning(),
               int(os.environ.get("HYDROCYL_FUZZ_SCENARIO_SEQUENCES", 40)),
-              "HYDROCYL_FUZZ_SCENARIO_FMU"))
-
-# the plant's, for the FMI 3.0 fuzz (fmi3_state_machine.py and its calls)
-VR, NAME_OF, SETTABLE, TYPE_OF = (PLANT_FUZZ.vr, PLANT_FUZZ.name_of, PLANT_FUZZ.settable,
-                                  PLANT_FUZZ.type_of)
-START_VALUES, PARAMETERS, STATE_OUTPUTS = (PLANT_FUZZ.start_values, PLANT_FUZZ.parameters,
-                                           PLANT_FUZZ.state_outputs)
-discrete_vrs, start_parameters, start_discrete = (PLANT_FUZZ.discrete_vrs,
-                                                  PLANT_FUZZ.start_parameters,
-                                                  PLANT_FUZZ.start_discrete)
-discrete_allowed, discrete_stored = PLANT_FUZZ.discrete_allowed, PLANT_FUZZ.discrete_stored
-parameters_valid, value_for = PLANT_FUZZ.parameters_valid, PLANT_FUZZ.value_for
-start_values = PLANT_FUZZ.start_values_of
+              "HYDROCYL_FUZZ_SCENARIO_FMU", "HYDROCYL_FUZZ_SCENARIO_FMU3"))
 
 
 @dataclass
@@ -367,10 +379,11 @@ def arguments(**strategies):
     return attach
 
 
-def run_one_of(data, methods) -> None:
-    """Draw one of the methods (made with arguments) and its arguments, and call it."""
+def run_one_of(data, methods, model: FuzzModel) -> None:
+    """Draw one of the methods (made with arguments) and its arguments (a strategy given as a
+    function: of the model), and call it."""
     method = data.draw(st.sampled_from(methods), label="call")
-    method(**{name: data.draw(strategy, label=name)
+    method(**{name: data.draw(strategy(model) if callable(strategy) else strategy, label=name)
               for name, strategy in method.strategies.items()})
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from fuzz_common import FUZZ_MODELS
+from test_fmu3_fuzz import RUNS as FMI3_RUNS
 
 TESTS = Path(__file__).parent
 SEQUENCES = 40
@@ -43,7 +44,8 @@ sys.exit(pytest.main([sys.argv[2], "-q", "-p", "no:randomly", "-p", "no:cachepro
 FUZZES = {
     "fmi2": ("test_fmu_fuzz.py", "HYDROCYL_FUZZ_SUMMARY",
              tuple(model.identifier for model in FUZZ_MODELS)),
-    "fmi3": ("test_fmu3_fuzz.py", "HYDROCYL_FUZZ3_SUMMARY", ("co-simulation", "model-exchange")),
+    "fmi3": ("test_fmu3_fuzz.py", "HYDROCYL_FUZZ3_SUMMARY",
+             tuple(f"{model.identifier} {interface}" for model, interface in FMI3_RUNS)),
 }
 BUDGETS = ("HYDROCYL_FUZZ_SEQUENCES", "HYDROCYL_FUZZ_CONTROLLER_SEQUENCES",
            "HYDROCYL_FUZZ_SCENARIO_SEQUENCES")
