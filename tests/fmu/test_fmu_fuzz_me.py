@@ -18,13 +18,14 @@ from collections import Counter
 from ctypes import byref, c_double, c_int, c_size_t, c_void_p
 
 from fmi2_state_machine import DISCARD, ERROR, MODEL_EXCHANGE, OK, STATUS_NAMES, WARNING
-from fuzz_common import VR
+from fuzz_common import PLANT_FUZZ
 from support import Environment
 
 
 SEQUENCES = int(os.environ.get("HYDROCYL_FUZZ_ME_SEQUENCES", "200"))
 STEPS = int(os.environ.get("HYDROCYL_FUZZ_STEPS", "40"))
 SEED = 20260514
+VR = PLANT_FUZZ.vr
 
 INSTANTIATED, INITIALIZATION, EVENT, CONTINUOUS, TERMINATED, ERROR_STATE = (
     "instantiated", "initializationMode", "eventMode", "continuousTimeMode", "terminated", "error")
