@@ -14,7 +14,7 @@ echo "== memory check of the plant FMU"
 bash ci/memcheck.sh
 echo "== the win64 binary under wine against the linux64 binary"
 bash ci/wine.sh
-echo "== FMI call-sequence fuzz of the plant FMU under ASan+UBSan"
+echo "== FMI call-sequence fuzz of the plant, controller and scenario-signals FMUs under ASan+UBSan"
 bash ci/fuzz.sh
 echo "== the release: sdist, wheel and FMUs; the wheel in a clean venv with no compiler"
 bash ci/wheel.sh
