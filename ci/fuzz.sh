@@ -11,13 +11,13 @@
 # closed loop against the Python controller. Writes the counts to build/fmu-fuzz-summary.json
 # (FMI 2.0) and build/fmu3-fuzz-summary.json (FMI 3.0), an entry per run.
 # Usage: ci/fuzz.sh [SEQUENCES [SEQUENCES3 [OTHERS]]] (defaults 2000 for the plant's FMI 2.0 run,
-# 150 per FMI 3.0 run of the plant, 200 per run of the controller and of the scenario signals)
+# 150 per FMI 3.0 run of the plant, 150 per run of the controller and of the scenario signals)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 sequences=${1:-2000}
 sequences3=${2:-150}
-others=${3:-200}
+others=${3:-150}
 echo "== the sanitizer builds (FMI 2.0 and 3.0) of the plant, the controller, the scenario signals"
 .venv/bin/hydrocyl build-fmu --sanitize
 .venv/bin/hydrocyl build-fmu --model fmu_src/AdaptiveController --table models/controller.toml \

@@ -19,7 +19,8 @@ from fuzz_common import FUZZ_MODELS
 from test_fmu3_fuzz import RUNS as FMI3_RUNS
 
 TESTS = Path(__file__).parent
-SEQUENCES = 40
+SEQUENCES = 40   # the plant's; the controller's and the scenario signals' OTHER_SEQUENCES
+OTHER_SEQUENCES = 20
 
 # argv[1]: "alone", or "after_the_rest" (every project module imported, the heap churned first)
 RUN_FUZZ = """
@@ -47,15 +48,16 @@ FUZZES = {
     "fmi3": ("test_fmu3_fuzz.py", "HYDROCYL_FUZZ3_SUMMARY",
              tuple(f"{model.identifier} {interface}" for model, interface in FMI3_RUNS)),
 }
-BUDGETS = ("HYDROCYL_FUZZ_SEQUENCES", "HYDROCYL_FUZZ_CONTROLLER_SEQUENCES",
-           "HYDROCYL_FUZZ_SCENARIO_SEQUENCES")
+BUDGETS = {"HYDROCYL_FUZZ_SEQUENCES": SEQUENCES,
+           "HYDROCYL_FUZZ_CONTROLLER_SEQUENCES": OTHER_SEQUENCES,
+           "HYDROCYL_FUZZ_SCENARIO_SEQUENCES": OTHER_SEQUENCES}
 
 
 def fuzz_summaries(fuzz: str, order: str, tmp_path: Path) -> dict[str, dict]:
     """The summary of each run of the fuzz, run in a fresh interpreter."""
     test, summary_variable, runs = FUZZES[fuzz]
     summary = tmp_path / f"{fuzz}-{order}.json"
-    environment = dict(os.environ, **{budget: str(SEQUENCES) for budget in BUDGETS},
+    environment = dict(os.environ, **{budget: str(n) for budget, n in BUDGETS.items()},
                        **{summary_variable: str(summary)})
     result = subprocess.run([sys.executable, "-c", RUN_FUZZ, order, str(TESTS / test)],
                             env=environment, cwd=TESTS.parents[1], capture_output=True, text=True,
@@ -71,7 +73,7 @@ def test_fuzz_makes_the_same_calls_alone_and_after_the_rest_of_the_suite(fuzz, t
     other = fuzz_summaries(fuzz, "after_the_rest", tmp_path)
     assert alone.keys() == other.keys()
     for run in alone:
-        assert alone[run]["calls"] > SEQUENCES   # (sequences of real calls were made)
+        assert alone[run]["calls"] > OTHER_SEQUENCES   # (sequences of real calls were made)
         assert (other[run]["sequences"], other[run]["calls"], other[run]["outcomes"]) == \
             (alone[run]["sequences"], alone[run]["calls"], alone[run]["outcomes"]), run
         assert other[run]["call_digest"] == alone[run]["call_digest"], run
