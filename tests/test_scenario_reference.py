@@ -11,8 +11,8 @@ import tomllib
 
 import pytest
 
-from hydrocyl.control.controller import (DISTURBANCE_HOLDS, DUMMY_SCALINGS, JERK_SOURCES, MODES,
-                                         ControllerSettings)
+from hydrocyl.control.controller import (DISTURBANCE_HOLDS, DUMMY_SCALINGS, JERK_SOURCES,
+                                         MASTER_SEMANTICS, MODES, ControllerSettings)
 from hydrocyl.control.disturbance import Disturbance
 from hydrocyl.control.rough_model import ROUGH_MODEL_PARAMETERS
 from hydrocyl.control.trajectory import TRAJECTORY_KINDS
@@ -130,7 +130,7 @@ def test_the_ranges_are_the_range_tables(heading):
 def test_the_allowed_names_are_the_codes():
     controller = rows_by_key("`[controller]`")
     for key, names in (("mode", MODES), ("jerk_source", JERK_SOURCES), ("dummy_scaling", DUMMY_SCALINGS),
-                       ("disturbance_hold", DISTURBANCE_HOLDS)):
+                       ("disturbance_hold", DISTURBANCE_HOLDS), ("master", MASTER_SEMANTICS)):
         assert re.findall(r'`"(\w+)"`', controller[key][3]) == list(names), key
     assert re.findall(r"`(\w+)`", rows_by_key("`[figure]`")["rows"][3]) == list(FIGURE_ROWS)
     assert re.findall(r'`"(\w+)"`', rows_by_key("`[trajectory]`")["kind"][3]) == list(TRAJECTORY_KINDS)

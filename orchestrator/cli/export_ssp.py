@@ -5,10 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from hydrocyl.control.controller import ADAPTIVE_MODES
+from hydrocyl.cosim.controller_fmu import DEFAULT_CONTROLLER_FMU
 from hydrocyl.cosim.scenario import NOISE_CASES, SCENARIO_DIR, load_scenario, parse_setting
 from hydrocyl.cosim.ssp import export_ssp
 from hydrocyl.errors import UserError
-from hydrocyl.studies.ssp_runs import MASTERS, RUNNERS, python_run
+from hydrocyl.studies.ssp_runs import MASTERS, RUNNERS, positions_compared, python_run
 
 
 def register(subparsers) -> None:
@@ -21,7 +22,8 @@ def register(subparsers) -> None:
         "and DefaultExperiment with the duration and the control period as the fixed step "
         "(docs/controller-fmu.md). fmpy (fmpy.ssp.simulation.simulate_ssp) and libcosim "
         "(CosimExecution.from_ssp_file) run it; both step every FMU from the outputs at t_k "
-        "(Jacobi), as hydrocyl run --master jacobi does.")
+        "(Jacobi), as hydrocyl run --master jacobi does, and hydrocyl run --master fmpy and "
+        "--master libcosim add each one's start and clock.")
     shipped = ", ".join(sorted(path.stem for path in SCENARIO_DIR.glob("*.toml")))
     parser.add_argument("scenario", help=f"a scenario file, or the name of a shipped one ({shipped})")
     parser.add_argument("--mode", choices=ADAPTIVE_MODES,
@@ -37,8 +39,10 @@ def register(subparsers) -> None:
     parser.add_argument("--run", nargs="+", choices=MASTERS, default=[], metavar="MASTER",
                         help=f"then run the SSP in these masters ({', '.join(MASTERS)}) and print "
                         "each one's RMS tracking error beside hydrocyl run's with --control-delay "
-                        "0 and 1 and with --master jacobi "
-                        "(docs/controller-fmu.md#third-party-masters)")
+                        "0 and 1 and with --master jacobi, and beside that of hydrocyl run "
+                        "--master MASTER (the master's semantics), with the SSP's controller FMU "
+                        "(--controller-fmu) and with the Python controller, and whether the "
+                        "positions are bit for bit equal (docs/controller-fmu.md#third-party-masters)")
     parser.set_defaults(func=main)
 
 
@@ -57,7 +61,12 @@ def main(args) -> int:
     steps = round(scenario.duration / delta)
     runs = ([python_run(scenario, noisy, delay) for delay in (0, 1)]
             + [python_run(scenario, noisy, master="jacobi")]) if args.run else []
-    runs += [RUNNERS[master](out, scenario.duration, delta) for master in args.run]
     for run in runs:
         print(f"RMS tracking error over t_1 ... t_{steps}: {run.rms(steps):.4g} m  ({run.master})")
+    for master in args.run:
+        tool = RUNNERS[master](out, scenario.duration, delta)
+        print(f"RMS tracking error over t_1 ... t_{len(tool.error)}: {tool.rms():.4g} m  ({tool.master})")
+        for controller_fmu in (DEFAULT_CONTROLLER_FMU, None):  # the SSP's controller, Python's
+            same = python_run(scenario, noisy, master=master, controller_fmu=controller_fmu)
+            print(f"  {same.rms():.4g} m  ({same.master}): {positions_compared(tool, same)}")
     return 0

@@ -44,11 +44,17 @@ def register(subparsers) -> None:
                         help="F_d to the plant held (zero) or with its derivative as a "
                         "first-order hold (first) (default: the scenario's)")
     parser.add_argument("--master", choices=MASTER_SEMANTICS,
-                        help="the master's order of calls at t_k: gauss_seidel (F_d and U set "
-                        "before the plant's outputs are read and it steps), or jacobi (every "
-                        "output read before any input is set, as libcosim and fmpy do; U then "
-                        "reaches the valve one period later) (default: the scenario's "
-                        "controller.master, gauss_seidel)")
+                        help="the master's semantics: gauss_seidel (F_d and U set before the "
+                        "plant's outputs are read and it steps), jacobi (every output read before "
+                        "any input is set, as libcosim and fmpy do; U then reaches the valve one "
+                        "period later), libcosim (jacobi on libcosim's clock of integer "
+                        "nanoseconds) or fmpy (jacobi from connections at zero, on fmpy's clock "
+                        "of the steps added up) (default: the scenario's controller.master, "
+                        "gauss_seidel; docs/sensors.md#the-master-semantics)")
+    parser.add_argument("--controller-fmu", type=Path, metavar="FMU",
+                        help="step this controller FMU (the adaptive modes; build/"
+                        "AdaptiveController.fmu) in place of the Python controller, as a master "
+                        "running the exported SSP does (docs/controller-fmu.md)")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
     parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"the plant FMU (default: {DEFAULT_FMU})")
     parser.add_argument("--format", choices=tuple(SERIES_FORMATS), default="csv",
@@ -75,7 +81,8 @@ def main(args) -> int:
     # waits until they are.
     with SIGNALS.deferring():
         run = stream_run(scenario, args.out, mode=args.mode, noisy=args.noise != "none", fmu=args.fmu,
-                         progress=True, series_format=args.format, overwrite=args.overwrite)
+                         progress=True, series_format=args.format, overwrite=args.overwrite,
+                         controller_fmu=args.controller_fmu)
     result, info, m = run.result, run.info, run.info["metrics"]
     noise = "" if result.noise == "none" else f" noise {result.noise}"
     print(f"{scenario.name} mode={result.mode}{noise}: {result.status}, "

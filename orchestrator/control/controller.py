@@ -75,8 +75,38 @@ LOCKUP_STEPS = 10
 # 50 kg) and the default d, so that raising d no longer raises the bar of the count.
 LOCKUP_THRESHOLD = 50.0
 DISTURBANCE_HOLDS = ("zero", "first")
-# The master loop's order of calls at t_k (ControllerSettings.master, docs/sensors.md)
-MASTER_SEMANTICS = ("gauss_seidel", "jacobi")
+
+
+@dataclass(frozen=True)
+class MasterSemantics:
+    """How a master runs the loop (docs/sensors.md#the-master-semantics).
+
+    order: "gauss_seidel" (F_d(t_k) and U set before the plant's outputs are read and it steps)
+      or "jacobi" (every output at t_k read before any input is set; U one period later).
+    start: what the connections hold before the first step: "outputs" (the outputs at the
+      start, transferred: U = 0 and F_d(t_0) to the plant, the plant's outputs and the
+      nominal trajectory of t_0 to the controller) or "zeros" (every connection 0: the
+      plant's first step gets U = 0 and F_d = 0, the controller's first call zeros).
+    clock: the communication points the plant steps from: "multiples" (k delta), "nanoseconds"
+      (an integer count of nanoseconds, k round(delta / 1 ns), in seconds: count / 1e9) or
+      "sum" (the steps added up, t_(k+1) = t_k + delta, so a run takes the steps of that sum
+      below the duration).
+    """
+
+    order: str
+    start: str
+    clock: str
+
+
+# The master loop's semantics by name (ControllerSettings.master): the Python master's own two
+# orders, and those of the third-party masters that run the exported SSP
+# (docs/controller-fmu.md#third-party-masters), one name each.
+MASTER_SEMANTICS = {
+    "gauss_seidel": MasterSemantics("gauss_seidel", "outputs", "multiples"),
+    "jacobi": MasterSemantics("jacobi", "outputs", "multiples"),
+    "libcosim": MasterSemantics("jacobi", "outputs", "nanoseconds"),
+    "fmpy": MasterSemantics("jacobi", "zeros", "sum"),
+}
 # The feedforward baseline's hand-tuned gains [K_v, K_p (1/m), T_i (s), K_load (1/Pa)]
 # (docs/baselines.md#feedforward-velocity-feedforward-pi-and-load-pressure-feedback).
 FEEDFORWARD_GAINS = (1.0, 200.0, 0.1, 3e-6)
@@ -131,12 +161,15 @@ class ControllerSettings:
       computed from the samples at t_k reaches the valve at t_(k + control_delay), which holds
       its previous value meanwhile (0 before the first U arrives). The controllers do not know
       of it; "pid"'s Ziegler-Nichols tuning does (its loop delay is 1 + control_delay periods).
-    master: the master loop's order of calls at t_k. "gauss_seidel" (the default): F_d(t_k) is
-      set before the plant's outputs are read, and the controller's U before the plant steps.
-      "jacobi": every output at t_k (the plant's, the trajectory's) is read before any input
-      is set, as libcosim's and fmpy's fixed-step masters do: the controller gets a(t_k) of the
-      plant still driven by F_d(t_(k-1)), and its U reaches the valve one period later than
-      control_delay says (at t_(k + 1 + control_delay)).
+    master: the master loop's semantics, a name of MASTER_SEMANTICS: its order of calls at t_k,
+      what the connections hold before the first step, and its clock. "gauss_seidel" (the
+      default): F_d(t_k) is set before the plant's outputs are read, and the controller's U
+      before the plant steps. "jacobi": every output at t_k (the plant's, the trajectory's) is
+      read before any input is set, as libcosim's and fmpy's fixed-step masters do: the
+      controller gets a(t_k) of the plant still driven by F_d(t_(k-1)), and its U reaches the
+      valve one period later than control_delay says (at t_(k + 1 + control_delay)).
+      "libcosim": "jacobi" on libcosim's clock of integer nanoseconds; "fmpy": "jacobi" from
+      connections at zero, on the clock of the steps added up (fmpy's simulate_ssp).
     pid_gains: [K_p (1/m), T_i (s), T_d (s)] of the "pid" baseline; empty (the default): tuned
       by Ziegler-Nichols for the run's plant.
     feedforward_gains: [K_v (1), K_p (1/m), T_i (s), K_load (1/Pa)] of the "feedforward"
@@ -204,8 +237,13 @@ class ControllerSettings:
     @property
     def valve_delay(self) -> int:
         """The control periods from the samples at t_k to the valve: control_delay, and one more
-        under the Jacobi master."""
-        return self.control_delay + (self.master == "jacobi")
+        under a Jacobi master."""
+        return self.control_delay + (self.semantics.order == "jacobi")
+
+    @property
+    def semantics(self) -> MasterSemantics:
+        """What ``master`` names (MASTER_SEMANTICS)."""
+        return MASTER_SEMANTICS[self.master]
 
     @property
     def memory_steps(self) -> int:

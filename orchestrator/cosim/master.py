@@ -11,7 +11,12 @@ That order of calls is Gauss-Seidel's, the default; under the Jacobi master (``m
 "jacobi"``, ControllerSettings.master) the plant's outputs at t_k are read before F_d(t_k) and
 U are set, as a Jacobi master reads every FMU's outputs before it sets any input, and the U
 computed at t_k reaches the valve at t_(k + 1 + control_delay); F_d(t_0) and U = 0 are set
-before the first outputs are read, as a Jacobi master's initial transfer does.
+before the first outputs are read, as a Jacobi master's initial transfer does. The semantics of
+the third-party masters (``master = "libcosim"`` or ``"fmpy"``, MasterSemantics) are Jacobi's
+with their clock, which gives the communication points the plant steps from (the nominal
+trajectory and F_d stay those of t_k = k delta, as the scenario FMU counts its steps), and with
+fmpy's start from connections at zero (the plant's first step gets U = 0 and F_d = 0, the
+controller's first call zeros for every measurement and the nominal trajectory).
 Every plant output (the true values, without the sensor noise), the nominal trajectory and the
 controller's signals are recorded at each t_k; the column U is the valve signal the plant got
 over [t_k, t_k+1], so with a delay it is the controller's U of ControllerSettings.valve_delay rows earlier.
@@ -159,7 +164,7 @@ class ClosedLoop:
         self.scenario = scenario
         self.noisy = noisy
         settings = scenario.controller
-        self.steps = int(round(scenario.duration / settings.delta))
+        self.steps = control_steps(scenario.duration, settings)
         if self.steps < 1:
             raise UserError(f"{scenario.name}: duration = {scenario.duration:g} s is shorter than one "
                             f"control period (delta = {settings.delta:g} s): the run would have no step")
@@ -192,7 +197,9 @@ class ClosedLoop:
         resolution = inputs.position_resolution
         # the U computed but not yet at the valve, oldest first (valve_delay of them)
         delay = settings.valve_delay
-        jacobi = settings.master == "jacobi"
+        semantics = settings.semantics
+        jacobi, zero_start = semantics.order == "jacobi", semantics.start == "zeros"
+        clock = _Clock(semantics.clock, delta)
         pending = deque([0.0] * delay)
         pending_append, pending_pop = pending.append, pending.popleft
         # Recorded row after row into flat lists of floats, one block at a time: keeping a list
@@ -216,7 +223,10 @@ class ClosedLoop:
                     rates = None if block.disturbance_rates is None else iter(block.disturbance_rates.tolist())
                     # The per-step path works on Python floats and lists: indexing numpy arrays
                     # row by row and numpy scalar arithmetic cost several times the plant's step.
-                    for t, F_d, (y_n, v_n, a_n, j_n), (dy, dv, da, dp_A, dp_B, dF) in block.per_step():
+                    # the plant steps from a communication point of the master's clock
+                    points, step_sizes = clock.block(block_start, block_start + len(block))
+                    for t, point, step, F_d, (y_n, v_n, a_n, j_n), (dy, dv, da, dp_A, dp_B, dF) in zip(
+                            block.times.tolist(), points, step_sizes, *block.per_step()):
                         if latch.received:
                             status, message = "interrupted", f"interrupted by {latch.received}"
                             break
@@ -226,10 +236,13 @@ class ClosedLoop:
                             if rate is not None:
                                 set_rate(rate)
                         elif done == 0:
+                            if zero_start:  # every connection 0 before the first step
+                                F_d = y_n = v_n = a_n = j_n = 0.0
                             set_inputs(U, F_d)  # the start's U = 0 and F_d(t_0)
                         measured = read_outputs()[:]
                         record_measured(measured)
-                        y, v, a, jerk, p_A, p_B, _, _ = measured
+                        y, v, a, jerk, p_A, p_B, _, _ = (measured if done or not zero_start
+                                                         else (0.0,) * len(measured))
                         y_measured = y + dy
                         if resolution:
                             y_measured = resolution * floor(y_measured / resolution + 0.5)
@@ -251,7 +264,7 @@ class ClosedLoop:
                         set_inputs(U, F_d)
                         if jacobi and rate is not None:
                             set_rate(rate)
-                        advance(t, delta)
+                        advance(point, step)
                         done += 1
                         if bar is not None and done % 100 == 0:
                             bar.update(100)
@@ -315,6 +328,42 @@ BLOCK_STEPS = 4096
 the inputs, converting, writing) is spread thin, small enough to be negligible memory."""
 
 
+def control_steps(duration: float, settings) -> int:
+    """The control steps of a run of ``duration`` s (ControllerSettings ``settings``): duration
+    / delta, rounded; on the clock of the steps added up (MasterSemantics.clock "sum"), the
+    steps that sum takes to reach the duration."""
+    if settings.semantics.clock != "sum":
+        return int(round(duration / settings.delta))
+    time, steps = 0.0, 0
+    while time < duration:
+        time, steps = time + settings.delta, steps + 1
+    return steps
+
+
+class _Clock:
+    """A master's clock (MasterSemantics.clock), block by block: the communication point of
+    each step and the step size it hands the plant (s). On the clock of nanoseconds both are
+    libcosim's conversions of its integer times to seconds (cosim/time.hpp): the point
+    count / 1e9, the step the difference of the points it joins."""
+
+    def __init__(self, kind: str, delta: float) -> None:
+        self.kind, self.delta = kind, delta
+        self.nanoseconds = round(delta * 1e9)
+        self._next = 0.0  # the sum's next point
+
+    def block(self, start: int, stop: int) -> tuple[list[float], list[float] | repeat]:
+        if self.kind == "multiples":
+            return (np.arange(start, stop) * self.delta).tolist(), repeat(self.delta)
+        if self.kind == "nanoseconds":
+            ends = np.arange(start, stop + 1, dtype=np.int64) * self.nanoseconds / 1e9
+            return ends[:-1].tolist(), np.diff(ends).tolist()
+        points = []
+        for _ in range(start, stop):
+            points.append(self._next)
+            self._next += self.delta
+        return points, repeat(self.delta)
+
+
 def _write_failure(recorded: int, error: OSError) -> str:
     return (f"writing the results failed ({error.strerror or error}); "
             f"the {recorded} steps before were kept")
@@ -367,8 +416,9 @@ class _Block:
         return len(self.times)
 
     def per_step(self):
+        """Per step: F_d, the nominal (y, v, a, jerk) and the noise of each channel."""
         noise = repeat((0.0,) * len(CHANNELS)) if self.noise is None else self.noise
-        return zip(self.times.tolist(), self.disturbance.tolist(), self.nominal.tolist(), noise)
+        return self.disturbance.tolist(), self.nominal.tolist(), noise
 
     def recorded(self, measured_flat: list[float], signals_flat: list[float],
                  kept: int) -> dict[str, np.ndarray]:

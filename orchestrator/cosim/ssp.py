@@ -15,7 +15,8 @@ Every FMU computes at a communication point from what it was given there, and th
 U of the samples at t_k is its output after its step from t_k, so the master decides the delay:
 a Gauss-Seidel master stepping the controller before the plant gives ``hydrocyl run``'s loop, a
 Jacobi master (every FMU stepped from the outputs at t_k, as fmpy's and libcosim's are) gives
-``hydrocyl run --master jacobi`` (ControllerSettings.master).
+``hydrocyl run --master jacobi`` (ControllerSettings.master), and with fmpy's and libcosim's
+starts and clocks ``--master fmpy`` and ``--master libcosim``.
 """
 from __future__ import annotations
 
@@ -91,7 +92,7 @@ def system_parameters(scenario: Scenario, noisy: bool) -> dict[str, dict[str, ob
                         "the master decides the delay (none Gauss-Seidel, one period Jacobi)")
     if settings.master != "gauss_seidel":
         raise UserError(f"{scenario.name}: master = {settings.master!r}: in the SSP the master "
-                        "that runs it decides its order of calls")
+                        "that runs it decides its semantics")
     if scenario.variables:
         raise UserError(f"{scenario.name}: the SSP holds this project's plant FMU, whose "
                         "variables need no mapping")

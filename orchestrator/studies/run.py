@@ -27,7 +27,7 @@ from typing import Callable
 
 import numpy as np
 
-from hydrocyl.cosim.master import ClosedLoop, RunResult, run_columns
+from hydrocyl.cosim.master import ClosedLoop, RunResult, control_steps, run_columns
 from hydrocyl.cosim.scenario import Scenario
 from hydrocyl.errors import UserError
 from hydrocyl.paths import shown_path
@@ -69,7 +69,7 @@ def run_name(scenario: str, mode: str, noise: str) -> str:
 
 
 def steps_planned(scenario: Scenario) -> int:
-    return int(round(scenario.duration / scenario.controller.delta))
+    return control_steps(scenario.duration, scenario.controller)
 
 
 def summary(scenario: Scenario, result: RunResult, metrics: dict | None = None) -> dict:
@@ -218,23 +218,26 @@ def _plain_name(name: str) -> bool:
 
 def stream_run(scenario: Scenario, out: Path, *, mode: str | None = None, noisy: bool = False,
                fmu: str | Path, progress: bool = False, series_format: str = "csv",
-               overwrite: bool = False) -> StreamedRun:
+               overwrite: bool = False, controller_fmu: str | Path | None = None) -> StreamedRun:
     """Run the scenario streaming its time series (``series_format``: "csv" or "arrow") and
     metrics into ``out`` (see the module's doc). Everything that can be checked is checked
     before the first step (UserError): the paths, the disk's room, a run there that did not end
-    (replaced only with ``overwrite``), the FMU (it is instantiated first), the files' creation."""
+    (replaced only with ``overwrite``), the FMU (it is instantiated first), the files' creation.
+    ``controller_fmu``: the controller FMU in place of the Python controller (the adaptive
+    modes; ClosedLoop), named in the JSON as ``controller_fmu``."""
     mode = mode or scenario.controller.mode
     noise = scenario.noise_case if noisy else "none"
     stem = run_name(scenario.name, mode, noise)
     planned = steps_planned(scenario)
     series_path, json_path = check_output_paths(out, stem, planned, series_format, overwrite)
-    loop = ClosedLoop(scenario, mode=mode, noisy=noisy, fmu=fmu)
+    loop = ClosedLoop(scenario, mode=mode, noisy=noisy, fmu=fmu, controller_fmu=controller_fmu)
+    stepped_by = {} if controller_fmu is None else {"controller_fmu": shown_path(controller_fmu)}
     run_id = _new_run_id()
     recorder = SERIES_FORMATS[series_format].recorder
     description = f"{scenario.name} {mode}" + ("" if noise == "none" else f" noise {noise}")
     series = recorder(series_path, run_id, description)
     started = {"run_id": run_id, "scenario": scenario.name, "source": shown_path(scenario.source),
-               "mode": mode, "noisy": noisy, "noise": noise, "status": "running",
+               "mode": mode, "noisy": noisy, "noise": noise, **stepped_by, "status": "running",
                "steps_planned": planned, "series": series.writing_path.name}
     try:
         if overwrite:
@@ -263,7 +266,7 @@ def stream_run(scenario: Scenario, out: Path, *, mode: str | None = None, noisy:
     except OSError as error:
         problem = f"{series.writing_path}: its end could not be written ({error.strerror or error})"
         written = series.writing_path
-    info = summary(scenario, result, with_controller_counts(metrics.metrics(), result))
+    info = summary(scenario, result, with_controller_counts(metrics.metrics(), result)) | stepped_by
     try:
         write_json({"run_id": run_id} | info | {"series": written.name, "series_rows": series.rows,
                                                 "series_sha256": series.digest.hexdigest()},

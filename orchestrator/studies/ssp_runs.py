@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hydrocyl.cosim.master import simulate
+from hydrocyl.cosim.master import control_steps, simulate
 from hydrocyl.cosim.scenario import Scenario
 
 MASTERS = ("fmpy", "libcosim")
@@ -96,16 +96,30 @@ def run_libcosim(ssp: str | Path, duration: float, step: float) -> MasterRun:
 RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim}
 
 
+def positions_compared(a: MasterRun, b: MasterRun) -> str:
+    """Whether two runs' positions (their errors against the same nominal) are bit for bit
+    equal, or by how much they differ, in words."""
+    if len(a.error) != len(b.error):
+        return f"{len(a.error)} against {len(b.error)} points"
+    if np.array_equal(a.error, b.error):
+        return "positions bit for bit equal"
+    return f"positions differ by up to {np.max(np.abs(a.error - b.error)):.3g} m"
+
+
 def python_run(scenario: Scenario, noisy: bool, control_delay: int = 0,
-               master: str = "gauss_seidel") -> MasterRun:
-    """``hydrocyl run``'s loop (Python controller) with ``control_delay`` and ``master``
-    (ControllerSettings.master), one period longer than the scenario, so that its points
-    t_1 ... t_N line up with the masters'."""
+               master: str = "gauss_seidel", controller_fmu: str | Path | None = None) -> MasterRun:
+    """``hydrocyl run``'s loop with ``control_delay`` and ``master`` (ControllerSettings.master),
+    with the Python controller or the ``controller_fmu`` (``hydrocyl run --controller-fmu``),
+    one step longer than the scenario, so that its points t_1 ... t_N line up with the
+    masters'."""
     settings = dataclasses.replace(scenario.controller, control_delay=control_delay,
                                    master=master)
+    steps = control_steps(scenario.duration, settings)
     longer = dataclasses.replace(scenario, duration=scenario.duration + settings.delta,
                                  controller=settings)
-    result = simulate(longer, noisy=noisy)
-    error = result.data["y"] - result.data["y_nom"]
+    result = simulate(longer, noisy=noisy, controller_fmu=controller_fmu)
+    error = (result.data["y"] - result.data["y_nom"])[1:steps + 1]
     options = f"--master {master}" if master != "gauss_seidel" else f"--control-delay {control_delay}"
-    return MasterRun(f"hydrocyl run {options}", error[1:])
+    if controller_fmu is not None:
+        options += " --controller-fmu FMU"
+    return MasterRun(f"hydrocyl run {options}", error)

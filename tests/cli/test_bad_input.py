@@ -71,10 +71,10 @@ def test_a_negative_control_delay_and_bad_gains(tmp_path, capsys):
 
 def test_an_unknown_master(tmp_path, capsys):
     refused(["run", "fig1", "--set", 'controller.master="seidel"', "--out", str(tmp_path)], capsys,
-            "master = 'seidel' must be one of gauss_seidel, jacobi")
+            "master = 'seidel' must be one of gauss_seidel, jacobi, libcosim, fmpy")
     refused(["export-ssp", "fig1", "--set", 'controller.master="jacobi"', "--out",
              str(tmp_path / "loop.ssp")], capsys,
-            "master = 'jacobi': in the SSP the master that runs it decides its order of calls")
+            "master = 'jacobi': in the SSP the master that runs it decides its semantics")
     assert not list(tmp_path.iterdir())
 
 
