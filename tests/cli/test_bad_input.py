@@ -19,7 +19,7 @@ from hydrocyl import cli
 from hydrocyl.cosim.scenario import SCENARIO_DIR
 from hydrocyl.studies.results import csv_run_info, read_csv
 from hydrocyl.studies.run import check_run_files
-from support import fmu_path
+from support import controller_fmu_path, fmu_path
 
 FIG1 = (SCENARIO_DIR / "fig1.toml").read_text()
 
@@ -75,6 +75,15 @@ def test_an_unknown_master(tmp_path, capsys):
     refused(["export-ssp", "fig1", "--set", 'controller.master="jacobi"', "--out",
              str(tmp_path / "loop.ssp")], capsys,
             "master = 'jacobi': in the SSP the master that runs it decides its semantics")
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_controller_fmu_for_a_baseline_or_missing(tmp_path, capsys):
+    refused(["run", "fig1", "--mode", "pid", "--controller-fmu", str(controller_fmu_path()),
+             "--out", str(tmp_path)], capsys,
+            "mode 'pid': the controller FMU has the adaptive modes none, fixed, varying only")
+    refused(["run", "fig1", "--controller-fmu", str(tmp_path / "nosuch.fmu"), "--out",
+             str(tmp_path)], capsys, f"no controller FMU at {tmp_path / 'nosuch.fmu'}")
     assert not list(tmp_path.iterdir())
 
 

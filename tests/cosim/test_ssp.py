@@ -1,10 +1,13 @@
 """The closed loop as an SSP 1.0 file (hydrocyl export-ssp, hydrocyl.cosim.ssp): valid against
 the SSP schema, holding the three FMUs, their connections, the scenario's parameters and the
-experiment; run by libcosim as `hydrocyl run --master jacobi` runs (Figs. 1-3), which on Fig. 1,
-whose disturbance is constant, is `hydrocyl run --control-delay 1`
-(docs/controller-fmu.md#third-party-masters), and by fmpy with its own start."""
+experiment; run by libcosim as `hydrocyl run --master libcosim` runs and by fmpy as `hydrocyl
+run --master fmpy` runs, bit for bit with the controller FMU (--controller-fmu)
+(docs/controller-fmu.md#third-party-masters); `--master jacobi` is `--control-delay 1` where
+the disturbance is constant (Fig. 1)."""
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 import zipfile
 
@@ -16,18 +19,16 @@ from fmpy.validation import validate_fmu
 
 from hydrocyl import cli
 from hydrocyl.cosim.controller_fmu import controller_parameters
+from hydrocyl.cosim.master import control_steps
 from hydrocyl.cosim.plant import run_cosimulation
 from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.cosim.ssp import (bound_value, export_ssp, scenario_signals_parameters,
                                 system_parameters)
+from hydrocyl.paths import shown_path
 from hydrocyl.studies.ssp_runs import python_run, run_fmpy, run_libcosim
 from support import controller_fmu_path, fmu_path, scenario_signals_fmu_path
 
 DURATION = 0.5
-# libcosim counts integer nanoseconds: the plant's steps end at times that differ from k delta
-# in the last bit, which leaves the position different by rounding (at most 1.3e-15 m measured
-# on Fig. 1 at full length in the modes none and fixed)
-ROUNDING = 1e-12
 
 
 @pytest.fixture(scope="module")
@@ -75,48 +76,79 @@ def test_the_ssd_is_ssp_1_0_with_the_loop_the_parameters_and_the_experiment(tmp_
     assert f'stopTime="{DURATION}"' in text and 'baseStepSize="0.001"' in text
 
 
-@pytest.mark.parametrize("mode, noise", [("none", "none"), ("fixed", "none"),
-                                         ("fixed", "accelerometer")])
-def test_libcosim_runs_it_as_hydrocyl_run_with_a_delay_of_one_period(tmp_path, fmus, mode, noise):
-    scenario, ssp = exported(tmp_path, fmus, "fig1", mode, noise)
-    master = run_libcosim(ssp, DURATION, scenario.controller.delta)
-    delayed = python_run(scenario, noise != "none", control_delay=1)
-    assert len(master.error) == len(delayed.error) == round(DURATION / 1e-3)
-    assert np.max(np.abs(master.error - delayed.error)) <= ROUNDING
-    undelayed = python_run(scenario, noise != "none", control_delay=0)
-    assert abs(master.rms() - undelayed.rms()) > 1e3 * ROUNDING  # the delay is visible
-
-
-# In the varying mode those last-bit differences grow where eq. 18's signs switch: at most
-# 9.8e-11 m measured on Fig. 2 over 0.5 s (docs/controller-fmu.md#third-party-masters)
+# In the varying mode the Python controller's Gamma function (math.gamma) and the controller
+# FMU's (C) differ in the last bits, and those differences grow where eq. 18's signs switch: at
+# most 2.2e-10 m measured between the SSP and the Python master with the Python controller on
+# Fig. 2 over 0.5 s (docs/controller-fmu.md#third-party-masters); with the controller FMU in the
+# Python master the runs are the same bit for bit.
 VARYING_ROUNDING = 1e-9
 
 
-@pytest.mark.parametrize("mode", ["none", "fixed", "varying"])
-@pytest.mark.parametrize("name", ["fig1", "fig2", "fig3"])
-def test_libcosim_runs_it_as_hydrocyl_run_with_the_jacobi_master(tmp_path, fmus, name, mode):
-    """every output at t_k read before any input is set: the acceleration sampled before
-    F_d(t_k), U one period later; on Figs. 2-3, whose disturbance varies, not the Gauss-Seidel
-    loop with a delay of one period"""
-    scenario, ssp = exported(tmp_path, fmus, name, mode)
-    master = run_libcosim(ssp, DURATION, scenario.controller.delta)
-    jacobi = python_run(scenario, False, master="jacobi")
-    bound = VARYING_ROUNDING if mode == "varying" else ROUNDING
-    assert len(master.error) == len(jacobi.error) == round(DURATION / 1e-3)
-    assert np.max(np.abs(master.error - jacobi.error)) <= bound
-    assert abs(master.rms() - jacobi.rms()) <= bound
-    delayed = python_run(scenario, False, control_delay=1)
-    if name == "fig1":  # a constant disturbance: reading a(t_k) before F_d(t_k) changes nothing
-        assert np.array_equal(jacobi.error, delayed.error)
+def assert_reproduced(master, scenario, noisy, fmus):
+    """The SSP run of ``master`` is the Python master's with that master's semantics: bit for bit
+    with the SSP's controller FMU in every mode, and with the Python controller in the modes
+    none and fixed; and not the Jacobi master's, which lacks the master's start or clock."""
+    same_controller = python_run(scenario, noisy, master=master.master,
+                                 controller_fmu=fmus["controller_fmu"])
+    assert len(master.error) == len(same_controller.error) == control_steps(
+        DURATION, dataclasses.replace(scenario.controller, master=master.master))
+    assert np.array_equal(master.error, same_controller.error)
+    python = python_run(scenario, noisy, master=master.master)
+    if scenario.controller.mode == "varying":
+        assert np.max(np.abs(master.error - python.error)) <= VARYING_ROUNDING
     else:
-        assert abs(master.rms() - delayed.rms()) > 1e3 * bound
+        assert np.array_equal(master.error, python.error)
+    jacobi = python_run(scenario, noisy, master="jacobi")
+    shortest = min(len(jacobi.error), len(master.error))
+    assert not np.array_equal(master.error[:shortest], jacobi.error[:shortest])
 
 
-def test_libcosim_runs_a_noisy_loop_as_the_jacobi_master(tmp_path, fmus):
-    scenario, ssp = exported(tmp_path, fmus, "fig2", "fixed", "accelerometer")
+@pytest.mark.parametrize("mode", ["none", "fixed", "varying"])
+@pytest.mark.parametrize("name", ["fig1", "fig2"])  # F_d constant, and periodic
+def test_each_master_runs_it_as_hydrocyl_run_with_its_semantics(tmp_path, fmus, name, mode):
+    """libcosim: Jacobi with the outputs transferred at the start, on its clock of integer
+    nanoseconds (``--master libcosim``); fmpy: Jacobi from connections at zero, on the clock of
+    the steps added up (``--master fmpy``)"""
+    scenario, ssp = exported(tmp_path, fmus, name, mode)
+    assert_reproduced(run_libcosim(ssp, DURATION, scenario.controller.delta), scenario, False, fmus)
+    assert_reproduced(run_fmpy(ssp, DURATION, scenario.controller.delta), scenario, False, fmus)
+
+
+@pytest.mark.parametrize("mode", ["fixed", "varying"])
+def test_each_master_runs_a_noisy_loop_as_hydrocyl_run_with_its_semantics(tmp_path, fmus, mode):
+    """the controller FMU draws the same noise sequence as the Python master"""
+    scenario, ssp = exported(tmp_path, fmus, "fig2", mode, "accelerometer")
+    assert_reproduced(run_libcosim(ssp, DURATION, scenario.controller.delta), scenario, True, fmus)
+    assert_reproduced(run_fmpy(ssp, DURATION, scenario.controller.delta), scenario, True, fmus)
+
+
+def test_hydrocyl_run_with_libcosims_semantics_and_the_controller_fmu_is_libcosims_run(tmp_path,
+                                                                                       fmus):
+    """the documented command, from the command line: its CSV's positions are libcosim's"""
+    scenario, ssp = exported(tmp_path, fmus, "fig2", "varying")
     master = run_libcosim(ssp, DURATION, scenario.controller.delta)
-    jacobi = python_run(scenario, True, master="jacobi")
-    assert np.max(np.abs(master.error - jacobi.error)) <= ROUNDING
+    assert cli.main(["run", "fig2", "--mode", "varying", "--set", f"duration={DURATION + 1e-3}",
+                     "--master", "libcosim", "--controller-fmu", str(fmus["controller_fmu"]),
+                     "--out", str(tmp_path)]) == 0
+    rows = np.loadtxt(tmp_path / "fig2_varying.csv", delimiter=",", skiprows=2, comments="#")
+    assert np.array_equal(rows[1:, 1] - rows[1:, 10], master.error)  # y - y_nom at t_1 ... t_N
+    info = json.loads((tmp_path / "fig2_varying.json").read_text())
+    assert info["controller"]["master"] == "libcosim"
+    assert info["controller_fmu"] == shown_path(fmus["controller_fmu"])
+
+
+def test_jacobi_is_a_delay_of_one_period_where_the_disturbance_is_constant():
+    """reading a(t_k) before F_d(t_k) changes nothing when F_d is constant (Fig. 1), and costs
+    the adaptive modes error when it varies (Fig. 2); without the delay the error is smaller"""
+    for name in ("fig1", "fig2"):
+        scenario = load_scenario(name, {"duration": DURATION}).with_mode("fixed")
+        jacobi = python_run(scenario, False, master="jacobi")
+        delayed = python_run(scenario, False, control_delay=1)
+        if name == "fig1":
+            assert np.array_equal(jacobi.error, delayed.error)
+            assert python_run(scenario, False).rms() < 0.1 * delayed.rms()
+        else:
+            assert jacobi.rms() > 1.1 * delayed.rms()
 
 
 def test_fmpy_runs_it_from_connectors_at_zero(tmp_path, fmus):
@@ -128,6 +160,8 @@ def test_fmpy_runs_it_from_connectors_at_zero(tmp_path, fmus):
     while time < DURATION:  # fmpy's clock: the step added up (3 s take 3001 steps of 1 ms)
         time, steps = time + scenario.controller.delta, steps + 1
     assert len(master.error) == steps
+    assert control_steps(DURATION, dataclasses.replace(scenario.controller, master="fmpy")) == steps
+    assert control_steps(3.0, dataclasses.replace(scenario.controller, master="fmpy")) == 3001
     first = run_cosimulation(fmus["plant_fmu"], scenario.plant_overrides(), 1e-3, [0.0], [0.0],
                              hold="zero")["y"][0]
     y_nom = scenario.trajectory.evaluate(1e-3)[0]
