@@ -3,21 +3,18 @@
 
 Both masters are Jacobi-type: every FMU steps from the outputs of t_k and the connections are
 applied after all have stepped, so the controller's U of the samples at t_k reaches the plant at
-t_(k+1), as with ``hydrocyl run --master jacobi`` (and, where the disturbance is constant,
-``--control-delay 1``). How they differ from each other and from ``--control-delay 1``:
+t_(k+1), and the plant's acceleration is sampled before the disturbance of t_k is set (eq. 6
+feeds F_d through to a). Each has its start and its clock, which ``hydrocyl run --master
+libcosim`` and ``--master fmpy`` apply (hydrocyl.control.controller.MASTER_SEMANTICS):
 
+- libcosim (``CosimExecution.from_ssp_file``) transfers the initial outputs before the first step
+  and counts integer nanoseconds, so the plant's steps start and end at times that differ from
+  k delta in the last bit.
 - fmpy's ``simulate_ssp`` (FMPy 0.3.32) starts every connector at 0 instead of the FMUs' outputs
   at the start (its first step drives the plant with U = 0 and F_d = 0 and hands the controller
   zeros), does not apply the SSD's parameter bindings itself (``run_fmpy`` passes them as its
   parameter_set) and counts time by adding the step, which reaches a 3 s stop time after 3001
   steps; its row k holds the connectors after step k, at t_(k+1).
-- libcosim (``CosimExecution.from_ssp_file``) transfers the initial outputs before the first step
-  and counts integer nanoseconds, so the plant's steps end at times that differ from k delta in
-  the last bit.
-- Both sample the plant's acceleration output before the disturbance of t_k is set: eq. 6 feeds
-  F_d through to a, and the default loop of ``hydrocyl run`` (Gauss-Seidel) sets F_d(t_k) before
-  it reads a(t_k); ``hydrocyl run --master jacobi`` reads first, as they do. With a constant
-  disturbance (Fig. 1) this changes nothing.
 
 Each run returns the tracking error's series at t_1 ... t_N (e = y - y_nom, m).
 """
