@@ -14,18 +14,12 @@ from __future__ import annotations
 import ctypes
 from pathlib import Path
 
-import fmpy
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2True,
-                       fmi2ValueReference)
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import fmi2Real, fmi2True, fmi2ValueReference
 
 from hydrocyl.control.controller import (ADAPTIVE_MODES, DUMMY_SCALINGS, JERK_SOURCES,
                                          LOCKUP_STEPS, Controller)
 from hydrocyl.control.rough_model import RoughModel
-from hydrocyl.cosim.plant import (LOGGED_CATEGORIES, STATUS_LABELS, PlantError, _unconverted,
-                                  set_parameters, unpacked)
+from hydrocyl.cosim.plant import STATUS_LABELS, Fmi2Instance, PlantError, _unconverted
 from hydrocyl.cosim.scenario import Scenario
 from hydrocyl.errors import UserError
 from hydrocyl.paths import CONTROLLER_IDENTIFIER, default_fmu
@@ -70,10 +64,11 @@ def controller_parameters(scenario: Scenario, noisy: bool) -> dict[str, float | 
         | {name: float(value) for name, value in reals.items()}
 
 
-class FmuController:
+class FmuController(Fmi2Instance):
     """One instance of the controller FMU, initialized with ``parameters``
     (controller_parameters), stepped like hydrocyl.control.controller.Controller."""
 
+    ROLE = "controller"
     SIGNALS = Controller.SIGNALS
     SIGNAL_UNITS = Controller.SIGNAL_UNITS
     APPLIES_SENSOR_NOISE = True
@@ -82,39 +77,16 @@ class FmuController:
     def __init__(self, parameters: dict[str, float | int],
                  fmu_path: str | Path = DEFAULT_CONTROLLER_FMU):
         fmu_path = Path(fmu_path)
-        if not fmu_path.is_file():
-            raise UserError(f"no controller FMU at {fmu_path} (build it with 'hydrocyl build-fmu "
-                            "--model fmu_src/AdaptiveController --table models/controller.toml')")
-        fmu = unpacked(fmu_path)
-        description = fmu.description
+        description = self.open_description(
+            fmu_path, "build it with 'hydrocyl build-fmu --model fmu_src/AdaptiveController "
+                      "--table models/controller.toml'")
         variables = {v.name: v for v in description.modelVariables}
         by_name = {name: v.valueReference for name, v in variables.items()}
         missing = [name for name in INPUTS + OUTPUTS + ("delta",) + tuple(parameters)
                    if name not in by_name]
         if missing:
             raise UserError(f"{fmu_path}: no variable(s) {', '.join(missing)}")
-        self.messages: list[str] = []
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        addLoggerProxy(ctypes.byref(self._callbacks))
-        self._fmu = FMU2Slave(guid=description.guid, unzipDirectory=fmu.directory,
-                              modelIdentifier=description.coSimulation.modelIdentifier,
-                              instanceName="controller")
-        self._instantiated = False
-        try:
-            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
-            self._instantiated = True
-            self._fmu.setDebugLogging(True, list(LOGGED_CATEGORIES))
-            self._fmu.setupExperiment(startTime=0.0)
-            self._fmu.enterInitializationMode()
-            set_parameters(self._fmu, variables, parameters)
-            self._fmu.exitInitializationMode()
-        except FMICallException as error:
-            self.close()
-            raise PlantError(f"the controller FMU refused its initialization: {error}: "
-                             + "; ".join(self.messages[-3:])) from None
+        super().__init__(fmu_path, variables, parameters)
         delta = (fmi2Real * 1)()
         self._fmu.fmi2GetReal(self._fmu.component, (fmi2ValueReference * 1)(by_name["delta"]), 1, delta)
         self._delta = delta[0]  # the communication step: the control period the FMU holds
@@ -122,8 +94,7 @@ class FmuController:
         self._lockup = [0.0, 0.0]
         self._inputs = (fmi2Real * len(INPUTS))()
         self._outputs = (fmi2Real * len(OUTPUTS))()
-        component = ctypes.c_void_p(self._fmu.component)
-        self._component = component
+        component = self._component
         dll = self._fmu.dll
         self._set_arguments = (component, (fmi2ValueReference * len(INPUTS))(*[by_name[n] for n in INPUTS]),
                                ctypes.c_size_t(len(INPUTS)), self._inputs)
@@ -132,10 +103,6 @@ class FmuController:
         self._set_real, self._get_real = _unconverted(dll, "fmi2SetReal"), _unconverted(dll, "fmi2GetReal")
         self._do_step = self._fmu._functions["fmi2DoStep"]
         self.signals: tuple[float, ...] = (float("nan"),) * len(self.SIGNALS)
-
-    def _log(self, component, instance_name, status, category, message):
-        label = STATUS_LABELS[status] if 0 <= status < len(STATUS_LABELS) else str(status)
-        self.messages.append(f"[{label}] {message.decode('utf-8', 'replace')}")
 
     def step(self, y: float, v: float, a: float, p_A: float, p_B: float, y_nom: float,
              v_nom: float, a_nom: float, jerk_nom: float, jerk_measured: float | None = None,
@@ -147,11 +114,11 @@ class FmuController:
         values[5] = 0.0 if jerk_measured is None else jerk_measured
         values[6], values[7], values[8], values[9] = y_nom, v_nom, a_nom, jerk_nom
         if self._set_real(*self._set_arguments) > 1:
-            raise PlantError("the controller FMU refused fmi2SetReal: " + "; ".join(self.messages[-3:]))
+            raise PlantError("the controller FMU refused fmi2SetReal" + self._last_messages())
         status = self._do_step(self._component, self._steps * self._delta, self._delta, fmi2True)
         if status > 1 or self._get_real(*self._get_arguments) > 1:
-            raise PlantError(f"the controller FMU returned {STATUS_LABELS[status]} from fmi2DoStep: "
-                             + "; ".join(self.messages[-3:]))
+            raise PlantError(f"the controller FMU returned {STATUS_LABELS[status]} from fmi2DoStep"
+                             + self._last_messages())
         self._steps += 1
         outputs = self._outputs[:]
         self.signals = tuple(outputs[:len(self.SIGNALS)])
@@ -163,12 +130,3 @@ class FmuController:
         """The FMU's lock-up counts (LockupDetector.counts) after the last step."""
         episodes, longest = self._lockup
         return {"episodes": int(episodes), "longest_periods": int(longest)}
-
-    def close(self) -> None:
-        if self._instantiated:
-            try:
-                self._fmu.fmi2Terminate(self._fmu.component)
-            except FMICallException:
-                pass
-            self._fmu.freeInstance()
-            self._instantiated = False

@@ -222,32 +222,112 @@ class PlantError(UserError):
 LOGGED_CATEGORIES = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal")
 
 
-class FmuPlant:
+class Fmi2Instance:
+    """One co-simulation instance of an FMI 2.0 FMU, with its log and its parameters set:
+    the start and the end that the plant and the controller FMU (hydrocyl.cosim.controller_fmu)
+    share. ``ROLE`` names the FMU in messages ("the plant FMU refused its initialization");
+    ``messages`` keeps its recent log messages (warnings and errors), newest last."""
+
+    ROLE = "plant"
+
+    def __init__(self, fmu_path: Path, parameter_variables: dict[str, object],
+                 parameters: dict[str, object], *, tolerance: float | None = None,
+                 start_time: float = 0.0):
+        """Instantiate the FMU at ``fmu_path`` (checked by ``open_description``), set
+        ``parameters`` (``parameter_variables``: their model variables by name) in its
+        initialization and leave it initialized at ``start_time``; ``tolerance`` goes to
+        fmi2SetupExperiment (None: the FMU's own)."""
+        self.messages: deque[str] = deque(maxlen=200)
+        self._instantiated = False
+        fmu = unpacked(fmu_path)
+        description = fmu.description
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        addLoggerProxy(ctypes.byref(self._callbacks))
+        try:
+            self._fmu = FMU2Slave(guid=description.guid, unzipDirectory=fmu.directory,
+                                  modelIdentifier=description.coSimulation.modelIdentifier,
+                                  instanceName=self.ROLE)
+        except Exception as error:  # fmpy raises a bare Exception for a missing or foreign binary
+            raise UserError(f"{fmu_path}: its binary cannot be loaded on this platform "
+                            f"({fmpy.platform}): {error}") from None
+        try:
+            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            self._instantiated = True
+            self._fmu.setDebugLogging(True, list(LOGGED_CATEGORIES))
+            self._fmu.setupExperiment(tolerance=tolerance, startTime=start_time)
+            self._fmu.enterInitializationMode()
+            set_parameters(self._fmu, parameter_variables, parameters)
+            self._fmu.exitInitializationMode()
+        except FMICallException as error:
+            self.close()
+            raise PlantError(f"the {self.ROLE} FMU refused its initialization: {error}"
+                             + self._last_messages()) from None
+        except Exception as error:  # fmpy raises a bare Exception when instantiation fails
+            self.close()
+            said = f"\nthe FMU says: {self.messages[-1]}" if self.messages else ""
+            raise UserError(f"{fmu_path}: the FMU could not be instantiated ({error}): a GUID that "
+                            f"does not match its binary, or a broken build{said}") from None
+        self._component = ctypes.c_void_p(self._fmu.component)
+
+    @staticmethod
+    def open_description(fmu_path: Path, missing_hint: str):
+        """The model description of the FMI 2.0 co-simulation FMU at ``fmu_path``; UserError
+        (ending in ``missing_hint`` where there is no file) otherwise."""
+        if not fmu_path.exists():
+            raise UserError(f"no FMU at {fmu_path} ({missing_hint})")
+        try:
+            description = unpacked(fmu_path).description
+        except Exception as error:  # fmpy raises zipfile, XML and its own errors alike
+            raise UserError(f"{fmu_path} is not a readable FMU: {error}") from None
+        if description.fmiVersion != "2.0":
+            raise UserError(f"{fmu_path} is an FMI {description.fmiVersion} FMU: the master loop "
+                            "drives FMI 2.0 FMUs (hydrocyl validate takes FMI 3.0 ones too)")
+        if description.coSimulation is None:
+            raise UserError(f"{fmu_path} is not a co-simulation FMU")
+        return description
+
+    def _log(self, component, instance_name, status, category, message):
+        label = STATUS_LABELS[status] if 0 <= status < len(STATUS_LABELS) else str(status)
+        self.messages.append(f"[{label}] {message.decode('utf-8', 'replace')}")
+
+    def _last_messages(self) -> str:
+        if not self.messages:
+            return ""
+        return f"\n{self.ROLE} log:\n  " + "\n  ".join(list(self.messages)[-5:])
+
+    def close(self) -> None:
+        """Terminate and free the instance (the extracted FMU stays for the next instance)."""
+        if getattr(self, "_instantiated", False):
+            try:
+                self._fmu.fmi2Terminate(self._fmu.component)
+            except FMICallException:
+                pass
+            self._fmu.freeInstance()
+            self._instantiated = False
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class FmuPlant(Fmi2Instance):
     """One instance of a plant FMU, initialized and ready to step.
 
     ``parameters`` (plant names, SI units) are set before initialization; ``variables`` maps
-    plant names to the FMU's variable names where they differ. ``messages`` keeps the FMU's
-    recent log messages (warnings and errors), newest last.
+    plant names to the FMU's variable names where they differ.
     """
 
     def __init__(self, fmu_path: str | Path, parameters: dict[str, float],
                  variables: dict[str, str] | None = None, tolerance: float | None = None,
                  start_time: float = 0.0):
         fmu_path = Path(fmu_path)
-        if not fmu_path.exists():
-            raise UserError(f"no FMU at {fmu_path} (build it with 'hydrocyl build-fmu')")
-        self.messages: deque[str] = deque(maxlen=200)
+        description = self.open_description(fmu_path, "build it with 'hydrocyl build-fmu'")
         mapping = dict(variables or {})
-        try:
-            fmu = unpacked(fmu_path)
-        except Exception as error:  # fmpy raises zipfile, XML and its own errors alike
-            raise UserError(f"{fmu_path} is not a readable FMU: {error}") from None
-        description = fmu.description
-        if description.fmiVersion != "2.0":
-            raise UserError(f"{fmu_path} is an FMI {description.fmiVersion} FMU: the master loop "
-                            "drives FMI 2.0 FMUs (hydrocyl validate takes FMI 3.0 ones too)")
-        if description.coSimulation is None:
-            raise UserError(f"{fmu_path} is not a co-simulation FMU")
         by_name = {v.name: v for v in description.modelVariables}
 
         def reference(name: str) -> int:
@@ -262,42 +342,12 @@ class FmuPlant:
         for name in parameters:
             reference(name)
         parameter_variables = {name: by_name[mapping.get(name, name)] for name in parameters}
-
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        addLoggerProxy(ctypes.byref(self._callbacks))
-        try:
-            self._fmu = FMU2Slave(guid=description.guid, unzipDirectory=fmu.directory,
-                                  modelIdentifier=description.coSimulation.modelIdentifier,
-                                  instanceName="plant")
-        except Exception as error:  # fmpy raises a bare Exception for a missing or foreign binary
-            raise UserError(f"{fmu_path}: its binary cannot be loaded on this platform "
-                            f"({fmpy.platform}): {error}") from None
-        self._instantiated = False
-        try:
-            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
-            self._instantiated = True
-            self._fmu.setDebugLogging(True, list(LOGGED_CATEGORIES))
-            self._fmu.setupExperiment(tolerance=tolerance, startTime=start_time)
-            self._fmu.enterInitializationMode()
-            set_parameters(self._fmu, parameter_variables, parameters)
-            self._fmu.exitInitializationMode()
-        except FMICallException as error:
-            self.close()
-            raise PlantError(f"the plant FMU refused its initialization: {error}"
-                             + self._last_messages()) from None
-        except Exception as error:  # fmpy raises a bare Exception when instantiation fails
-            self.close()
-            said = f"\nthe FMU says: {self.messages[-1]}" if self.messages else ""
-            raise UserError(f"{fmu_path}: the FMU could not be instantiated ({error}): a GUID that "
-                            f"does not match its binary, or a broken build{said}") from None
+        super().__init__(fmu_path, parameter_variables, parameters, tolerance=tolerance,
+                         start_time=start_time)
 
         n_out, n_in = len(output_refs), len(input_refs)
         self._output_values = (fmi2Real * n_out)()
         self._input_values = (fmi2Real * n_in)()
-        self._component = ctypes.c_void_p(self._fmu.component)
         # (component, vr, nvr, value) of fmi2GetReal and fmi2SetReal, prebuilt.
         self._get_real_arguments = (self._component, (fmi2ValueReference * n_out)(*output_refs),
                                     ctypes.c_size_t(n_out), self._output_values)
@@ -323,15 +373,6 @@ class FmuPlant:
         """Keep the FMU's messages of these log categories too, e.g. ``logEvents`` for the
         solver statistics it logs when the instance is closed (terminated)."""
         self._fmu.setDebugLogging(True, list(LOGGED_CATEGORIES + categories))
-
-    def _log(self, component, instance_name, status, category, message):
-        label = STATUS_LABELS[status] if 0 <= status < len(STATUS_LABELS) else str(status)
-        self.messages.append(f"[{label}] {message.decode('utf-8', 'replace')}")
-
-    def _last_messages(self) -> str:
-        if not self.messages:
-            return ""
-        return "\nplant log:\n  " + "\n  ".join(list(self.messages)[-5:])
 
     def outputs(self) -> ctypes.Array:
         """The outputs (y, v, a, jerk, p_A, p_B, F_f, z) at the current time, SI units.
@@ -383,22 +424,6 @@ class FmuPlant:
                     reached = value.value
             raise PlantError(f"the plant FMU returned {STATUS_LABELS[status]} from fmi2DoStep "
                              f"at t = {time:.6g} s" + self._last_messages(), time=reached)
-
-    def close(self) -> None:
-        """Terminate and free the instance (the extracted FMU stays for the next instance)."""
-        if getattr(self, "_instantiated", False):
-            try:
-                self._fmu.fmi2Terminate(self._fmu.component)
-            except FMICallException:
-                pass
-            self._fmu.freeInstance()
-            self._instantiated = False
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def run_cosimulation(fmu_path: str | Path, parameters: dict[str, float], step_size: float, U,

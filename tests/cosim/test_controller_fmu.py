@@ -202,5 +202,5 @@ def test_the_other_settings_run_the_python_controllers_loop(settings, monkeypatc
 
 def test_a_code_outside_its_bounds_is_refused_at_initialization():
     parameters = controller_parameters(load_scenario("fig1"), noisy=False) | {"mode": 3}
-    with pytest.raises(PlantError, match=r"refused its initialization.*mode = 3 must be an integer in \[0, 2\]"):
+    with pytest.raises(PlantError, match=r"(?s)refused its initialization.*mode = 3 must be an integer in \[0, 2\]"):
         FmuController(parameters, controller_fmu_path())
