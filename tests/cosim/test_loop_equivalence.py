@@ -25,6 +25,15 @@ with ``.venv/bin/python tests/cosim/test_loop_equivalence.py --write`` and say s
 after a change of the sensor noise alone, ``--write-noisy`` records the noisy runs afresh and
 keeps the noise-free ones (the sensor-noise generator of hydrocyl.control.noise replaced numpy's
 that way).
+
+numpy's vectorised sin and exp take other code paths on other CPUs (AVX-512 or AVX2), which give
+nominal and disturbance arrays that differ in the last bits. The reference was recorded on a
+machine of one kind; for each run whose arrays differ on a machine of the other kind (9 of the 24:
+the noise-free runs of fig1, fig2 and stiff_friction), ``--write-alternative`` records on such
+a machine, with the same fingerprint, a second pair of input and run digests beside the first.
+Those of this file were recorded at commit fbb8e9b on a machine whose numpy found the X86_V3
+(AVX2) extensions but not X86_V4, after the close check had passed there for every run: they pin
+the loop as it then was on that kind of machine, as the first pair pins it on the other.
 """
 import hashlib
 import math
@@ -161,9 +170,13 @@ def test_the_loop_is_identical_where_the_numerics_match(reference, runs, fingerp
     if str(reference["fingerprint"]) != fingerprint:
         pytest.skip("the plant FMU's numbers, the Python minor version or the C library differ "
                     "from the recording")
-    if digest(result.data, INPUT_COLUMNS) != str(reference[key + "/inputs"]):
-        pytest.skip("numpy's nominal or disturbance arrays differ in the last bits from the recording")
-    assert digest(result.data, result.data) == str(reference[key + "/digest"])
+    recordings = {str(reference[key + "/inputs"]): str(reference[key + "/digest"])}
+    if key + "/alternative_inputs" in reference:
+        recordings[str(reference[key + "/alternative_inputs"])] = str(reference[key + "/alternative_digest"])
+    inputs = digest(result.data, INPUT_COLUMNS)
+    if inputs not in recordings:
+        pytest.skip("numpy's nominal or disturbance arrays differ in the last bits from the recordings")
+    assert digest(result.data, result.data) == recordings[inputs]
 
 
 def test_bare_stepping_of_the_bench_is_the_plant_work_of_the_loop(monkeypatch):
@@ -330,15 +343,34 @@ def record_noisy(stored: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return fresh
 
 
+def record_alternative(stored: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The stored reference with a second pair of input and run digests for each run whose
+    nominal or disturbance arrays differ here from the recording's (numpy's other SIMD code
+    paths), on a machine of the same fingerprint only."""
+    if str(stored["fingerprint"]) != platform_fingerprint():
+        sys.exit("this machine's numerics differ from the recording's: record the whole reference (--write)")
+    fresh = dict(stored)
+    for run in RUNS:
+        key = run_key(*run)
+        entries = recorded(*run)
+        if str(entries[key + "/inputs"]) != str(stored[key + "/inputs"]):
+            fresh[key + "/alternative_inputs"] = entries[key + "/inputs"]
+            fresh[key + "/alternative_digest"] = entries[key + "/digest"]
+            print(f"{key}: an alternative recorded")
+    return fresh
+
+
 if __name__ == "__main__":
-    if sys.argv[1:] not in (["--write"], ["--write-noisy"]):
-        sys.exit(f"usage: {sys.argv[0]} --write | --write-noisy   (records {REFERENCE} from the loop as "
-                 "it is now: every run, or the noisy runs only)")
+    writers = {"--write-noisy": record_noisy, "--write-alternative": record_alternative}
+    if sys.argv[1:] not in (["--write"], *([w] for w in writers)):
+        sys.exit(f"usage: {sys.argv[0]} --write | --write-noisy | --write-alternative   (records "
+                 f"{REFERENCE} from the loop as it is now: every run, the noisy runs only, or the "
+                 "digests of the runs whose inputs differ here)")
     REFERENCE.parent.mkdir(exist_ok=True)
     if sys.argv[1] == "--write":
         arrays = record()
     else:
         with np.load(REFERENCE) as stored:
-            arrays = record_noisy({k: stored[k] for k in stored.files})
+            arrays = writers[sys.argv[1]]({k: stored[k] for k in stored.files})
     np.savez_compressed(REFERENCE, **arrays)
     print(f"wrote {REFERENCE} ({REFERENCE.stat().st_size} bytes)")
