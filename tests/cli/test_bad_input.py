@@ -82,8 +82,9 @@ def test_a_controller_fmu_for_a_baseline_or_missing(tmp_path, capsys):
     refused(["run", "fig1", "--mode", "pid", "--controller-fmu", str(controller_fmu_path()),
              "--out", str(tmp_path)], capsys,
             "mode 'pid': the controller FMU has the adaptive modes none, fixed, varying only")
-    refused(["run", "fig1", "--controller-fmu", str(tmp_path / "nosuch.fmu"), "--out",
-             str(tmp_path)], capsys, f"no controller FMU at {tmp_path / 'nosuch.fmu'}")
+    missing = tmp_path / "nosuch.fmu"
+    refused(["run", "fig1", "--controller-fmu", str(missing), "--out", str(tmp_path)], capsys,
+            f"no FMU at {missing} (build it with 'hydrocyl build-fmu --model fmu_src/AdaptiveController")
     assert not list(tmp_path.iterdir())
 
 
