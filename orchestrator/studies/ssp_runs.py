@@ -3,21 +3,18 @@
 
 Both masters are Jacobi-type: every FMU steps from the outputs of t_k and the connections are
 applied after all have stepped, so the controller's U of the samples at t_k reaches the plant at
-t_(k+1), as with ``hydrocyl run --master jacobi`` (and, where the disturbance is constant,
-``--control-delay 1``). How they differ from each other and from ``--control-delay 1``:
+t_(k+1), and the plant's acceleration is sampled before the disturbance of t_k is set (eq. 6
+feeds F_d through to a). Each has its start and its clock, which ``hydrocyl run --master
+libcosim`` and ``--master fmpy`` apply (hydrocyl.control.controller.MASTER_SEMANTICS):
 
+- libcosim (``CosimExecution.from_ssp_file``) transfers the initial outputs before the first step
+  and counts integer nanoseconds, so the plant's steps start and end at times that differ from
+  k delta in the last bit.
 - fmpy's ``simulate_ssp`` (FMPy 0.3.32) starts every connector at 0 instead of the FMUs' outputs
   at the start (its first step drives the plant with U = 0 and F_d = 0 and hands the controller
   zeros), does not apply the SSD's parameter bindings itself (``run_fmpy`` passes them as its
   parameter_set) and counts time by adding the step, which reaches a 3 s stop time after 3001
   steps; its row k holds the connectors after step k, at t_(k+1).
-- libcosim (``CosimExecution.from_ssp_file``) transfers the initial outputs before the first step
-  and counts integer nanoseconds, so the plant's steps end at times that differ from k delta in
-  the last bit.
-- Both sample the plant's acceleration output before the disturbance of t_k is set: eq. 6 feeds
-  F_d through to a, and the default loop of ``hydrocyl run`` (Gauss-Seidel) sets F_d(t_k) before
-  it reads a(t_k); ``hydrocyl run --master jacobi`` reads first, as they do. With a constant
-  disturbance (Fig. 1) this changes nothing.
 
 Each run returns the tracking error's series at t_1 ... t_N (e = y - y_nom, m).
 """
@@ -30,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hydrocyl.cosim.master import simulate
+from hydrocyl.cosim.master import control_steps, simulate
 from hydrocyl.cosim.scenario import Scenario
 
 MASTERS = ("fmpy", "libcosim")
@@ -96,16 +93,30 @@ def run_libcosim(ssp: str | Path, duration: float, step: float) -> MasterRun:
 RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim}
 
 
+def positions_compared(a: MasterRun, b: MasterRun) -> str:
+    """Whether two runs' positions (their errors against the same nominal) are bit for bit
+    equal, or by how much they differ, in words."""
+    if len(a.error) != len(b.error):
+        return f"{len(a.error)} against {len(b.error)} points"
+    if np.array_equal(a.error, b.error):
+        return "positions bit for bit equal"
+    return f"positions differ by up to {np.max(np.abs(a.error - b.error)):.3g} m"
+
+
 def python_run(scenario: Scenario, noisy: bool, control_delay: int = 0,
-               master: str = "gauss_seidel") -> MasterRun:
-    """``hydrocyl run``'s loop (Python controller) with ``control_delay`` and ``master``
-    (ControllerSettings.master), one period longer than the scenario, so that its points
-    t_1 ... t_N line up with the masters'."""
+               master: str = "gauss_seidel", controller_fmu: str | Path | None = None) -> MasterRun:
+    """``hydrocyl run``'s loop with ``control_delay`` and ``master`` (ControllerSettings.master),
+    with the Python controller or the ``controller_fmu`` (``hydrocyl run --controller-fmu``),
+    one step longer than the scenario, so that its points t_1 ... t_N line up with the
+    masters'."""
     settings = dataclasses.replace(scenario.controller, control_delay=control_delay,
                                    master=master)
+    steps = control_steps(scenario.duration, settings)
     longer = dataclasses.replace(scenario, duration=scenario.duration + settings.delta,
                                  controller=settings)
-    result = simulate(longer, noisy=noisy)
-    error = result.data["y"] - result.data["y_nom"]
+    result = simulate(longer, noisy=noisy, controller_fmu=controller_fmu)
+    error = (result.data["y"] - result.data["y_nom"])[1:steps + 1]
     options = f"--master {master}" if master != "gauss_seidel" else f"--control-delay {control_delay}"
-    return MasterRun(f"hydrocyl run {options}", error[1:])
+    if controller_fmu is not None:
+        options += " --controller-fmu FMU"
+    return MasterRun(f"hydrocyl run {options}", error)
