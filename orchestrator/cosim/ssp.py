@@ -8,7 +8,8 @@ disturbance). The SSD connects the plant's measurements to the controller, the n
 trajectory to the controller, F_d to the plant and U back to the plant; each component carries
 the scenario's parameters as inline parameter bindings; DefaultExperiment gives the duration and,
 in the Open Simulation Platform's annotation that libcosim reads, the control period as the
-fixed step. The plant's position is its connector ``y``, the nominal position the scenario
+fixed step; the system's OpenModelica annotation gives OMSimulator its fixed-step master
+(oms:FixedStepMaster) with the same step. The plant's position is its connector ``y``, the nominal position the scenario
 component's ``y_nom``.
 
 Every FMU computes at a communication point from what it was given there, and the controller's
@@ -39,7 +40,8 @@ KINDS = tuple(TRAJECTORY_KINDS)
 NAMESPACES = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
               "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
               "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-              "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
+              "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+              "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"}
 # component name -> (model identifier, its connectors: (name, kind))
 COMPONENTS = {
     "plant": (PLANT_IDENTIFIER, [("U", "input"), ("F_d", "input"), ("y", "output"),
@@ -153,6 +155,13 @@ def system_structure(scenario: Scenario, noisy: bool, variables: dict[str, dict]
     for start, start_connector, end, end_connector in CONNECTIONS:
         _element(connections, "ssd:Connection", startElement=start, startConnector=start_connector,
                  endElement=end, endConnector=end_connector)
+    # OMSimulator imports a system only with its master in its own annotation; it hands the
+    # tolerance to fmi2SetupExperiment, so the plant's own rtol
+    annotation = _element(_element(system, "ssd:Annotations"), "ssc:Annotation",
+                          type="org.openmodelica")
+    _element(_element(_element(annotation, "oms:Annotations"), "oms:SimulationInformation"),
+             "oms:FixedStepMaster", description="oms-ma", stepSize=repr(scenario.controller.delta),
+             relativeTolerance=repr(float(variables["plant"]["rtol"].start)))
     experiment = _element(root, "ssd:DefaultExperiment", startTime=0.0,
                           stopTime=repr(float(scenario.duration)))
     annotation = _element(_element(experiment, "ssd:Annotations"), "ssc:Annotation",

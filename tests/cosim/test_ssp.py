@@ -1,8 +1,9 @@
 """The closed loop as an SSP 1.0 file (hydrocyl export-ssp, hydrocyl.cosim.ssp): valid against
 the SSP schema, holding the three FMUs, their connections, the scenario's parameters and the
-experiment; run by libcosim as `hydrocyl run --master jacobi` runs (Figs. 1-3), which on Fig. 1,
-whose disturbance is constant, is `hydrocyl run --control-delay 1`
-(docs/controller-fmu.md#third-party-masters), and by fmpy with its own start."""
+experiment (and OMSimulator's annotation of its master); run by libcosim as `hydrocyl run
+--master jacobi` runs (Figs. 1-3), which on Fig. 1, whose disturbance is constant, is `hydrocyl
+run --control-delay 1` (docs/controller-fmu.md#third-party-masters), and by fmpy with its own
+start."""
 from __future__ import annotations
 
 import math
@@ -73,6 +74,9 @@ def test_the_ssd_is_ssp_1_0_with_the_loop_the_parameters_and_the_experiment(tmp_
                 "resources/ScenarioSignals.fmu"} <= set(archive.namelist())
         text = archive.read("SystemStructure.ssd").decode()
     assert f'stopTime="{DURATION}"' in text and 'baseStepSize="0.001"' in text
+    # OMSimulator's fixed-step master, the step and the plant's rtol (1e-6) as the tolerance
+    assert ('<oms:FixedStepMaster description="oms-ma" stepSize="0.001" '
+            'relativeTolerance="1e-06" />') in text
 
 
 @pytest.mark.parametrize("mode, noise", [("none", "none"), ("fixed", "none"),
