@@ -8,7 +8,7 @@ from hydrocyl.control.controller import ADAPTIVE_MODES
 from hydrocyl.cosim.scenario import NOISE_CASES, SCENARIO_DIR, load_scenario, parse_setting
 from hydrocyl.cosim.ssp import export_ssp
 from hydrocyl.errors import UserError
-from hydrocyl.studies.ssp_runs import MASTERS, RUNNERS, python_run
+from hydrocyl.studies.ssp_runs import MASTERS, RUNNERS, omsimulator_binary, python_run
 
 
 def register(subparsers) -> None:
@@ -21,7 +21,8 @@ def register(subparsers) -> None:
         "and DefaultExperiment with the duration and the control period as the fixed step "
         "(docs/controller-fmu.md). fmpy (fmpy.ssp.simulation.simulate_ssp) and libcosim "
         "(CosimExecution.from_ssp_file) run it; both step every FMU from the outputs at t_k "
-        "(Jacobi), as hydrocyl run --master jacobi does.")
+        "(Jacobi), as hydrocyl run --master jacobi does. OMSimulator, where a binary of it is on "
+        "PATH or in $OMSIMULATOR, runs it as hydrocyl run --control-delay 1 does.")
     shipped = ", ".join(sorted(path.stem for path in SCENARIO_DIR.glob("*.toml")))
     parser.add_argument("scenario", help=f"a scenario file, or the name of a shipped one ({shipped})")
     parser.add_argument("--mode", choices=ADAPTIVE_MODES,
@@ -49,6 +50,8 @@ def main(args) -> int:
     scenario = load_scenario(args.scenario, overrides=settings).with_noise_case(args.noise)
     if args.mode is not None:
         scenario = scenario.with_mode(args.mode)
+    if "omsimulator" in args.run:
+        omsimulator_binary()
     noisy = args.noise != "none"
     out = export_ssp(scenario, noisy, args.out)
     delta = scenario.controller.delta

@@ -1,5 +1,6 @@
-"""An exported SSP (hydrocyl.cosim.ssp) run by third-party masters, fmpy and libcosim, against
-``hydrocyl run`` (docs/controller-fmu.md#third-party-masters).
+"""An exported SSP (hydrocyl.cosim.ssp) run by third-party masters, fmpy and libcosim, and
+OpenModelica's OMSimulator where a binary of it is at hand (it is built from source; CI has none),
+against ``hydrocyl run`` (docs/controller-fmu.md#third-party-masters).
 
 Both masters are Jacobi-type: every FMU steps from the outputs of t_k and the connections are
 applied after all have stepped, so the controller's U of the samples at t_k reaches the plant at
@@ -19,12 +20,21 @@ t_(k+1), as with ``hydrocyl run --master jacobi`` (and, where the disturbance is
   it reads a(t_k); ``hydrocyl run --master jacobi`` reads first, as they do. With a constant
   disturbance (Fig. 1) this changes nothing.
 
+OMSimulator's fixed-step master (``run_omsimulator``) steps every FMU from t_k too, but applies
+the connections in the order of the FMUs' declared dependencies, so the plant's F_d(t_k) and U are
+set before its acceleration and jerk are read: it runs ``hydrocyl run --control-delay 1``
+(docs/controller-fmu.md#openmodelicas-omsimulator).
+
 Each run returns the tracking error's series at t_1 ... t_N (e = y - y_nom, m).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import shutil
+import subprocess
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,8 +42,9 @@ import numpy as np
 
 from hydrocyl.cosim.master import simulate
 from hydrocyl.cosim.scenario import Scenario
+from hydrocyl.errors import UserError
 
-MASTERS = ("fmpy", "libcosim")
+MASTERS = ("fmpy", "libcosim", "omsimulator")
 
 
 @dataclass(frozen=True)
@@ -93,7 +104,66 @@ def run_libcosim(ssp: str | Path, duration: float, step: float) -> MasterRun:
     return MasterRun("libcosim", error)
 
 
-RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim}
+def omsimulator_binary() -> str:
+    """The OMSimulator binary: $OMSIMULATOR, else ``OMSimulator`` on PATH."""
+    name = os.environ.get("OMSIMULATOR", "OMSimulator")
+    found = shutil.which(name)
+    if found is None:
+        raise UserError(f"--run omsimulator: no OMSimulator binary {name!r}: put it on PATH or set "
+                        "OMSIMULATOR to its path (it is built from source, "
+                        "docs/controller-fmu.md#openmodelicas-omsimulator)")
+    return found
+
+
+def omsimulator_stop_time(duration: float, step: float) -> float:
+    """Where OMSimulator's clock, which adds up the step, is after the run's steps: stopped at
+    ``duration`` it would take one more step of the difference (2.2e-13 s after 3 s of 1 ms
+    steps), which the controller FMU warns is not its control period and OMSimulator then counts
+    as a failed step."""
+    time = 0.0
+    for _ in range(round(duration / step)):
+        time += step
+    return time
+
+
+def read_mat_result(path: str | Path) -> dict[str, np.ndarray]:
+    """Every signal of a result file in OpenModelica's MAT layout (MATLAB 4, "binTrans"), by
+    name; the parameters (matrix data_1) as their value at the start and the end."""
+    from scipy.io import loadmat
+    mat = loadmat(str(path), chars_as_strings=False)
+    names = ["".join(column).rstrip("\x00 ") for column in mat["name"].T]
+    tables = {0: mat["data_2"], 1: mat["data_1"], 2: mat["data_2"]}  # 0: the time
+    return {name: np.sign(column) * tables[table][abs(column) - 1]
+            for name, table, column in zip(names, mat["dataInfo"][0], mat["dataInfo"][1])}
+
+
+def run_omsimulator(ssp: str | Path, duration: float, step: float) -> MasterRun:
+    binary = omsimulator_binary()
+    steps = round(duration / step)
+    with tempfile.TemporaryDirectory() as folder:
+        result = Path(folder) / "result.mat"
+        done = subprocess.run([binary, str(Path(ssp).resolve()),
+                               f"--stopTime={omsimulator_stop_time(duration, step)!r}",
+                               f"--resultFile={result}", f"--tempDir={folder}"],
+                              cwd=folder, capture_output=True, text=True)
+        problems = [line for line in done.stdout.splitlines()
+                    if line.startswith(("error:", "warning:"))]
+        if done.returncode != 0 or problems or not result.is_file():
+            raise RuntimeError(f"OMSimulator on {ssp}: "
+                               + ("; ".join(problems) or done.stderr.strip()))
+        signals = read_mat_result(result)
+    y, y_nom = (next(values for name, values in signals.items() if name.endswith(suffix))
+                for suffix in (".closed_loop.plant.y", ".closed_loop.scenario.y_nom"))
+    # each communication point is written before and after the connections are applied: the last
+    last = np.append(np.diff(signals["time"]) != 0, True)
+    error = (y - y_nom)[last][1:]
+    if len(error) != steps:
+        raise RuntimeError(f"OMSimulator on {ssp}: {len(error)} communication points after the "
+                           f"start, not {steps}")
+    return MasterRun("omsimulator", error)
+
+
+RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim, "omsimulator": run_omsimulator}
 
 
 def python_run(scenario: Scenario, noisy: bool, control_delay: int = 0,

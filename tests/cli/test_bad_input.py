@@ -78,6 +78,13 @@ def test_an_unknown_master(tmp_path, capsys):
     assert not list(tmp_path.iterdir())
 
 
+def test_running_the_ssp_in_omsimulator_without_its_binary(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("OMSIMULATOR", str(tmp_path / "OMSimulator"))
+    refused(["export-ssp", "fig1", "--out", str(tmp_path / "loop.ssp"), "--run", "omsimulator"],
+            capsys, "--run omsimulator: no OMSimulator binary", "set OMSIMULATOR to its path")
+    assert not list(tmp_path.iterdir())
+
+
 def test_a_rough_model_of_zero_mass(tmp_path, capsys):
     path = scenario_file(tmp_path, FIG1.replace("m = 60.0", "m = 0.0"))
     refused(["run", str(path), "--out", str(tmp_path)], capsys,

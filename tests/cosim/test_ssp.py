@@ -7,6 +7,7 @@ start."""
 from __future__ import annotations
 
 import math
+import sys
 import zipfile
 
 import fmpy
@@ -21,7 +22,7 @@ from hydrocyl.cosim.plant import run_cosimulation
 from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.cosim.ssp import (bound_value, export_ssp, scenario_signals_parameters,
                                 system_parameters)
-from hydrocyl.studies.ssp_runs import python_run, run_fmpy, run_libcosim
+from hydrocyl.studies.ssp_runs import python_run, run_fmpy, run_libcosim, run_omsimulator
 from support import controller_fmu_path, fmu_path, scenario_signals_fmu_path
 
 DURATION = 0.5
@@ -137,6 +138,52 @@ def test_fmpy_runs_it_from_connectors_at_zero(tmp_path, fmus):
     y_nom = scenario.trajectory.evaluate(1e-3)[0]
     assert master.error[0] == first - y_nom
     assert np.isfinite(master.error).all() and master.rms() < 1e-3
+
+
+FAKE_OMSIMULATOR = """#!{python}
+# writes the MAT file (MATLAB 4, OpenModelica's binTrans layout) OMSimulator would: t_0, then every
+# communication point twice, before and after the connections are applied
+import sys
+import numpy as np
+arguments = dict(a.split("=", 1) for a in sys.argv[2:])
+assert arguments["--stopTime"] == repr(0.001 + 0.001), arguments
+print({message!r})
+names = ["time", "m.closed_loop.plant.y", "m.closed_loop.scenario.y_nom", "m.closed_loop.plant.m"]
+time = [0.0, 0.001, 0.001, 0.002, 0.002]
+y = [0.1, 0.25, 0.2, 0.35, 0.3]
+y_nom = [0.1, 0.125, 0.125, 0.0, 0.0]
+def matrix(out, name, values, kind):  # kind: 0 double, 20 int32, 51 text as uint8
+    values = np.asarray(values)
+    out.write(np.array([kind, *values.shape, 0, len(name) + 1], np.int32).tobytes())
+    out.write(name.encode() + b"\\0")
+    dtype = {{0: np.float64, 20: np.int32, 51: np.uint8}}[kind]
+    out.write(values.astype(dtype).tobytes(order="F"))
+width = max(map(len, names))
+text = lambda rows: np.array([[ord(c) for c in r.ljust(width)] for r in rows]).T
+with open(arguments["--resultFile"], "wb") as out:
+    matrix(out, "Aclass", text(["Atrajectory", "1.1", "", "binTrans"])[:11], 51)
+    matrix(out, "name", text(names), 51)
+    matrix(out, "description", text(["" for _ in names]), 51)
+    matrix(out, "dataInfo", [[0, 2, 2, 1], [1, 2, -3, 2], [0, 0, 0, 0], [-1, -1, -1, -1]], 20)
+    matrix(out, "data_1", [[0.0, 0.002], [60.0, 60.0]], 0)
+    matrix(out, "data_2", [time, y, y_nom], 0)
+"""
+
+
+def test_the_omsimulator_runner_stops_on_t_n_and_reads_the_points_after_the_connections(
+        tmp_path, monkeypatch):
+    """(a stand-in binary writing OMSimulator's result file: CI has no OMSimulator)"""
+    binary = tmp_path / "OMSimulator"
+    monkeypatch.setenv("OMSIMULATOR", str(binary))
+    binary.write_text(FAKE_OMSIMULATOR.format(python=sys.executable, message="info: ran"))
+    binary.chmod(0o755)
+    run = run_omsimulator(tmp_path / "loop.ssp", 0.002, 0.001)
+    # the last point at each time, the name ending in y_nom stored negated (dataInfo's sign)
+    assert run.error.tolist() == [0.2 - -0.125, 0.3 - -0.0]
+    binary.write_text(FAKE_OMSIMULATOR.format(python=sys.executable,
+                                              message="error:   [stepUntil] fmi2_doStep failed"))
+    with pytest.raises(RuntimeError, match="fmi2_doStep failed"):
+        run_omsimulator(tmp_path / "loop.ssp", 0.002, 0.001)
 
 
 def test_export_ssp_refuses_bad_input_before_writing(tmp_path, capsys):
