@@ -9,8 +9,8 @@ trajectory to the controller, F_d to the plant and U back to the plant; each com
 the scenario's parameters as inline parameter bindings; DefaultExperiment gives the duration and,
 in the Open Simulation Platform's annotation that libcosim reads, the control period as the
 fixed step; the system's OpenModelica annotation gives OMSimulator its fixed-step master
-(oms:FixedStepMaster) with the same step. The plant's position is its connector ``y``, the nominal position the scenario
-component's ``y_nom``.
+(oms:FixedStepMaster) with the same step. The plant's position is its connector ``y``, the
+nominal position the scenario component's ``y_nom``.
 
 Every FMU computes at a communication point from what it was given there, and the controller's
 U of the samples at t_k is its output after its step from t_k, so the master decides the delay:

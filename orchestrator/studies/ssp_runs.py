@@ -2,7 +2,7 @@
 OpenModelica's OMSimulator where a binary of it is at hand (it is built from source; CI has none),
 against ``hydrocyl run`` (docs/controller-fmu.md#third-party-masters).
 
-Both masters are Jacobi-type: every FMU steps from the outputs of t_k and the connections are
+fmpy and libcosim are Jacobi-type: every FMU steps from the outputs of t_k and the connections are
 applied after all have stepped, so the controller's U of the samples at t_k reaches the plant at
 t_(k+1), and the plant's acceleration is sampled before the disturbance of t_k is set (eq. 6
 feeds F_d through to a). Each has its start and its clock, which ``hydrocyl run --master
