@@ -1,7 +1,8 @@
-"""An exported SSP (hydrocyl.cosim.ssp) run by third-party masters, fmpy and libcosim, against
-``hydrocyl run`` (docs/controller-fmu.md#third-party-masters).
+"""An exported SSP (hydrocyl.cosim.ssp) run by third-party masters, fmpy and libcosim, and
+OpenModelica's OMSimulator where a binary of it is at hand (it is built from source; CI has none),
+against ``hydrocyl run`` (docs/controller-fmu.md#third-party-masters).
 
-Both masters are Jacobi-type: every FMU steps from the outputs of t_k and the connections are
+fmpy and libcosim are Jacobi-type: every FMU steps from the outputs of t_k and the connections are
 applied after all have stepped, so the controller's U of the samples at t_k reaches the plant at
 t_(k+1), and the plant's acceleration is sampled before the disturbance of t_k is set (eq. 6
 feeds F_d through to a). Each has its start and its clock, which ``hydrocyl run --master
@@ -16,12 +17,21 @@ libcosim`` and ``--master fmpy`` apply (hydrocyl.control.controller.MASTER_SEMAN
   parameter_set) and counts time by adding the step, which reaches a 3 s stop time after 3001
   steps; its row k holds the connectors after step k, at t_(k+1).
 
+OMSimulator's fixed-step master (``run_omsimulator``) steps every FMU from t_k too, but applies
+the connections in the order of the FMUs' declared dependencies, so the plant's F_d(t_k) and U are
+set before its acceleration and jerk are read: it runs ``hydrocyl run --control-delay 1``, on a
+clock of the steps added up (docs/controller-fmu.md#openmodelicas-omsimulator).
+
 Each run returns the tracking error's series at t_1 ... t_N (e = y - y_nom, m).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import shutil
+import subprocess
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,8 +39,9 @@ import numpy as np
 
 from hydrocyl.cosim.master import control_steps, simulate
 from hydrocyl.cosim.scenario import Scenario
+from hydrocyl.errors import UserError
 
-MASTERS = ("fmpy", "libcosim")
+MASTERS = ("fmpy", "libcosim", "omsimulator")
 
 
 @dataclass(frozen=True)
@@ -90,7 +101,69 @@ def run_libcosim(ssp: str | Path, duration: float, step: float) -> MasterRun:
     return MasterRun("libcosim", error)
 
 
-RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim}
+def omsimulator_binary() -> str:
+    """The OMSimulator binary: $OMSIMULATOR, else ``OMSimulator`` on PATH."""
+    name = os.environ.get("OMSIMULATOR", "OMSimulator")
+    found = shutil.which(name)
+    if found is None:
+        raise UserError(f"--run omsimulator: no OMSimulator binary {name!r}: put it on PATH or set "
+                        "OMSIMULATOR to its path (it is built from source, "
+                        "docs/controller-fmu.md#openmodelicas-omsimulator)")
+    return found
+
+
+def omsimulator_stop_time(duration: float, step: float) -> float:
+    """Where OMSimulator's clock, which adds up the step, is after the run's steps: stopped at
+    ``duration`` it would take one more step of the difference (2.2e-13 s after 3 s of 1 ms
+    steps), which the controller FMU warns is not its control period and OMSimulator then counts
+    as a failed step."""
+    time = 0.0
+    for _ in range(round(duration / step)):
+        time += step
+    return time
+
+
+def read_mat_result(path: str | Path) -> dict[str, np.ndarray]:
+    """Every signal of a result file in OpenModelica's MAT layout (MATLAB 4, "binTrans"), by
+    name; the parameters (matrix data_1) as their value at the start and the end."""
+    from scipy.io import loadmat
+    mat = loadmat(str(path), chars_as_strings=False)
+    names = ["".join(column).rstrip("\x00 ") for column in mat["name"].T]
+    tables = {0: mat["data_2"], 1: mat["data_1"], 2: mat["data_2"]}  # 0: the time
+    return {name: np.sign(column) * tables[table][abs(column) - 1]
+            for name, table, column in zip(names, mat["dataInfo"][0], mat["dataInfo"][1])}
+
+
+def run_omsimulator(ssp: str | Path, duration: float, step: float) -> MasterRun:
+    binary = omsimulator_binary()
+    steps = round(duration / step)
+    with tempfile.TemporaryDirectory() as folder:
+        result = Path(folder) / "result.mat"
+        done = subprocess.run([binary, str(Path(ssp).resolve()),
+                               f"--stopTime={omsimulator_stop_time(duration, step)!r}",
+                               f"--resultFile={result}", f"--tempDir={folder}"],
+                              cwd=folder, capture_output=True, text=True)
+        problems = [line for line in done.stdout.splitlines()
+                    if line.startswith(("error:", "warning:"))]
+        if done.returncode != 0 or problems or not result.is_file():
+            raise RuntimeError(f"OMSimulator on {ssp}: "
+                               + ("; ".join(problems) or done.stderr.strip()))
+        signals = read_mat_result(result)
+    y, y_nom = (next(values for name, values in signals.items() if name.endswith(suffix))
+                for suffix in (".closed_loop.plant.y", ".closed_loop.scenario.y_nom"))
+    # each communication point is written before and after the connections are applied: the last
+    last = np.append(np.diff(signals["time"]) != 0, True)
+    error = (y - y_nom)[last][1:]
+    if len(error) != steps:
+        raise RuntimeError(f"OMSimulator on {ssp}: {len(error)} communication points after the "
+                           f"start, not {steps}")
+    return MasterRun("omsimulator", error)
+
+
+RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim, "omsimulator": run_omsimulator}
+# the settings of python_run (hydrocyl run) with each master's semantics
+SAME_SEMANTICS = {"fmpy": {"master": "fmpy"}, "libcosim": {"master": "libcosim"},
+                  "omsimulator": {"control_delay": 1}}
 
 
 def positions_compared(a: MasterRun, b: MasterRun) -> str:
