@@ -5,10 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from hydrocyl.control.controller import ADAPTIVE_MODES
+from hydrocyl.cosim.controller_fmu import DEFAULT_CONTROLLER_FMU
 from hydrocyl.cosim.scenario import NOISE_CASES, SCENARIO_DIR, load_scenario, parse_setting
 from hydrocyl.cosim.ssp import export_ssp
 from hydrocyl.errors import UserError
-from hydrocyl.studies.ssp_runs import MASTERS, RUNNERS, python_run
+from hydrocyl.studies.ssp_runs import (MASTERS, RUNNERS, SAME_SEMANTICS, omsimulator_binary,
+                                       positions_compared, python_run)
 
 
 def register(subparsers) -> None:
@@ -21,7 +23,9 @@ def register(subparsers) -> None:
         "and DefaultExperiment with the duration and the control period as the fixed step "
         "(docs/controller-fmu.md). fmpy (fmpy.ssp.simulation.simulate_ssp) and libcosim "
         "(CosimExecution.from_ssp_file) run it; both step every FMU from the outputs at t_k "
-        "(Jacobi), as hydrocyl run --master jacobi does.")
+        "(Jacobi), as hydrocyl run --master jacobi does, and hydrocyl run --master fmpy and "
+        "--master libcosim add each one's start and clock. OMSimulator, where a binary of it is "
+        "on PATH or in $OMSIMULATOR, runs it as hydrocyl run --control-delay 1 does.")
     shipped = ", ".join(sorted(path.stem for path in SCENARIO_DIR.glob("*.toml")))
     parser.add_argument("scenario", help=f"a scenario file, or the name of a shipped one ({shipped})")
     parser.add_argument("--mode", choices=ADAPTIVE_MODES,
@@ -37,8 +41,11 @@ def register(subparsers) -> None:
     parser.add_argument("--run", nargs="+", choices=MASTERS, default=[], metavar="MASTER",
                         help=f"then run the SSP in these masters ({', '.join(MASTERS)}) and print "
                         "each one's RMS tracking error beside hydrocyl run's with --control-delay "
-                        "0 and 1 and with --master jacobi "
-                        "(docs/controller-fmu.md#third-party-masters)")
+                        "0 and 1 and with --master jacobi, and beside that of hydrocyl run "
+                        "with the master's semantics (--master fmpy, --master libcosim; "
+                        "--control-delay 1 for omsimulator), with the SSP's controller FMU "
+                        "(--controller-fmu) and with the Python controller, and whether the "
+                        "positions are bit for bit equal (docs/controller-fmu.md#third-party-masters)")
     parser.set_defaults(func=main)
 
 
@@ -49,6 +56,8 @@ def main(args) -> int:
     scenario = load_scenario(args.scenario, overrides=settings).with_noise_case(args.noise)
     if args.mode is not None:
         scenario = scenario.with_mode(args.mode)
+    if "omsimulator" in args.run:
+        omsimulator_binary()
     noisy = args.noise != "none"
     out = export_ssp(scenario, noisy, args.out)
     delta = scenario.controller.delta
@@ -57,7 +66,13 @@ def main(args) -> int:
     steps = round(scenario.duration / delta)
     runs = ([python_run(scenario, noisy, delay) for delay in (0, 1)]
             + [python_run(scenario, noisy, master="jacobi")]) if args.run else []
-    runs += [RUNNERS[master](out, scenario.duration, delta) for master in args.run]
     for run in runs:
         print(f"RMS tracking error over t_1 ... t_{steps}: {run.rms(steps):.4g} m  ({run.master})")
+    for master in args.run:
+        tool = RUNNERS[master](out, scenario.duration, delta)
+        print(f"RMS tracking error over t_1 ... t_{len(tool.error)}: {tool.rms():.4g} m  ({tool.master})")
+        for controller_fmu in (DEFAULT_CONTROLLER_FMU, None):  # the SSP's controller, Python's
+            same = python_run(scenario, noisy, controller_fmu=controller_fmu,
+                              **SAME_SEMANTICS[master])
+            print(f"  {same.rms():.4g} m  ({same.master}): {positions_compared(tool, same)}")
     return 0

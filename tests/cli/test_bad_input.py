@@ -19,7 +19,7 @@ from hydrocyl import cli
 from hydrocyl.cosim.scenario import SCENARIO_DIR
 from hydrocyl.studies.results import csv_run_info, read_csv
 from hydrocyl.studies.run import check_run_files
-from support import fmu_path
+from support import controller_fmu_path, fmu_path
 
 FIG1 = (SCENARIO_DIR / "fig1.toml").read_text()
 
@@ -71,10 +71,27 @@ def test_a_negative_control_delay_and_bad_gains(tmp_path, capsys):
 
 def test_an_unknown_master(tmp_path, capsys):
     refused(["run", "fig1", "--set", 'controller.master="seidel"', "--out", str(tmp_path)], capsys,
-            "master = 'seidel' must be one of gauss_seidel, jacobi")
+            "master = 'seidel' must be one of gauss_seidel, jacobi, libcosim, fmpy")
     refused(["export-ssp", "fig1", "--set", 'controller.master="jacobi"', "--out",
              str(tmp_path / "loop.ssp")], capsys,
-            "master = 'jacobi': in the SSP the master that runs it decides its order of calls")
+            "master = 'jacobi': in the SSP the master that runs it decides its semantics")
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_controller_fmu_for_a_baseline_or_missing(tmp_path, capsys):
+    refused(["run", "fig1", "--mode", "pid", "--controller-fmu", str(controller_fmu_path()),
+             "--out", str(tmp_path)], capsys,
+            "mode 'pid': the controller FMU has the adaptive modes none, fixed, varying only")
+    missing = tmp_path / "nosuch.fmu"
+    refused(["run", "fig1", "--controller-fmu", str(missing), "--out", str(tmp_path)], capsys,
+            f"no FMU at {missing} (build it with 'hydrocyl build-fmu --model fmu_src/AdaptiveController")
+    assert not list(tmp_path.iterdir())
+
+
+def test_running_the_ssp_in_omsimulator_without_its_binary(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("OMSIMULATOR", str(tmp_path / "OMSimulator"))
+    refused(["export-ssp", "fig1", "--out", str(tmp_path / "loop.ssp"), "--run", "omsimulator"],
+            capsys, "--run omsimulator: no OMSimulator binary", "set OMSIMULATOR to its path")
     assert not list(tmp_path.iterdir())
 
 
