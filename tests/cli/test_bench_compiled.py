@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hydrocyl import cli
 from hydrocyl.cli.bench_compiled import bench_compiled
 from hydrocyl.cosim.scenario import load_scenario
 from support import controller_fmu_path, fmu_path, scenario_signals_fmu_path
@@ -22,3 +23,21 @@ def test_the_c_driver_steps_the_three_fmus_as_the_python_master():
     report, = bench_compiled("fig1", ("fixed",), "accelerometer", repeats=1, runs=2)
     assert report["mode"] == "fixed" and report["steps"] == 3000 and report["compiled_s"] > 0
     assert report["largest_position_difference_m"] == 0.0
+
+
+def test_the_command_prints_one_row_per_adaptive_mode(capsys):
+    """--mode all (the default): none, fixed and varying measured in one run, each row with its
+    ratio and the positions' comparison"""
+    fmu_path(), controller_fmu_path(), scenario_signals_fmu_path()
+    assert cli.main(["bench", "compiled", "--scenario", "fig1", "--repeats", "1",
+                     "--runs", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "one measurement = 1 whole run on each side" in out
+    rows = [line.split() for line in out.splitlines()
+            if line.split()[:1] in (["none"], ["fixed"], ["varying"])]
+    assert [row[0] for row in rows] == ["none", "fixed", "varying"]
+    for row in rows:
+        c_us, python_us, ratio = float(row[1]), float(row[3]), float(row[5])
+        assert c_us > 0 and python_us > 0
+        assert ratio == pytest.approx(python_us / c_us, rel=0.03, abs=0.05)  # (all rounded)
+        assert "Python master's" in " ".join(row[6:])
