@@ -25,7 +25,7 @@ def register(subparsers) -> None:
         "(CosimExecution.from_ssp_file) run it; both step every FMU from the outputs at t_k "
         "(Jacobi), as hydrocyl run --master jacobi does, and hydrocyl run --master fmpy and "
         "--master libcosim add each one's start and clock. OMSimulator, where a binary of it is "
-        "on PATH or in $OMSIMULATOR, runs it as hydrocyl run --control-delay 1 does.")
+        "on PATH or in $OMSIMULATOR, runs it as hydrocyl run --master omsimulator does.")
     shipped = ", ".join(sorted(path.stem for path in SCENARIO_DIR.glob("*.toml")))
     parser.add_argument("scenario", help=f"a scenario file, or the name of a shipped one ({shipped})")
     parser.add_argument("--mode", choices=ADAPTIVE_MODES,
@@ -42,8 +42,8 @@ def register(subparsers) -> None:
                         help=f"then run the SSP in these masters ({', '.join(MASTERS)}) and print "
                         "each one's RMS tracking error beside hydrocyl run's with --control-delay "
                         "0 and 1 and with --master jacobi, and beside that of hydrocyl run "
-                        "with the master's semantics (--master fmpy, --master libcosim; "
-                        "--control-delay 1 for omsimulator), with the SSP's controller FMU "
+                        "with the master's semantics (--master fmpy, --master libcosim, "
+                        "--master omsimulator), with the SSP's controller FMU "
                         "(--controller-fmu) and with the Python controller, and whether the "
                         "positions are bit for bit equal (docs/controller-fmu.md#third-party-masters)")
     parser.set_defaults(func=main)

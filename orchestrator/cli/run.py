@@ -48,8 +48,9 @@ def register(subparsers) -> None:
                         "plant's outputs are read and it steps), jacobi (every output read before "
                         "any input is set, as libcosim and fmpy do; U then reaches the valve one "
                         "period later), libcosim (jacobi on libcosim's clock of integer "
-                        "nanoseconds) or fmpy (jacobi from connections at zero, on fmpy's clock "
-                        "of the steps added up) (default: the scenario's controller.master, "
+                        "nanoseconds), fmpy (jacobi from connections at zero, on fmpy's clock "
+                        "of the steps added up) or omsimulator (gauss_seidel with U one period "
+                        "later, on OMSimulator's clock of the steps added up) (default: the scenario's controller.master, "
                         "gauss_seidel; docs/sensors.md#the-master-semantics)")
     parser.add_argument("--controller-fmu", type=Path, metavar="FMU",
                         help="step this controller FMU (the adaptive modes; build/"

@@ -81,8 +81,11 @@ DISTURBANCE_HOLDS = ("zero", "first")
 class MasterSemantics:
     """How a master runs the loop (docs/sensors.md#the-master-semantics).
 
-    order: "gauss_seidel" (F_d(t_k) and U set before the plant's outputs are read and it steps)
-      or "jacobi" (every output at t_k read before any input is set; U one period later).
+    order: "gauss_seidel" (F_d(t_k) and U set before the plant's outputs are read and it steps),
+      "jacobi" (every output at t_k read before any input is set; U one period later) or
+      "dependencies" (every FMU stepped from t_k, then the connections applied in the order of
+      the outputs' declared dependencies: F_d(t_k) set before the plant's outputs are read, as
+      Gauss-Seidel, and U one period later, as Jacobi).
     start: what the connections hold before the first step: "outputs" (the outputs at the
       start, transferred: U = 0 and F_d(t_0) to the plant, the plant's outputs and the
       nominal trajectory of t_0 to the controller) or "zeros" (every connection 0: the
@@ -90,7 +93,8 @@ class MasterSemantics:
     clock: the communication points the plant steps from: "multiples" (k delta), "nanoseconds"
       (an integer count of nanoseconds, k round(delta / 1 ns), in seconds: count / 1e9) or
       "sum" (the steps added up, t_(k+1) = t_k + delta, so a run takes the steps of that sum
-      below the duration).
+      below the duration) or "sum_differences" (the steps added up, each handed to the plant
+      as the difference t_(k+1) - t_k of the points it joins; duration / delta steps).
     """
 
     order: str
@@ -106,6 +110,7 @@ MASTER_SEMANTICS = {
     "jacobi": MasterSemantics("jacobi", "outputs", "multiples"),
     "libcosim": MasterSemantics("jacobi", "outputs", "nanoseconds"),
     "fmpy": MasterSemantics("jacobi", "zeros", "sum"),
+    "omsimulator": MasterSemantics("dependencies", "outputs", "sum_differences"),
 }
 # The feedforward baseline's hand-tuned gains [K_v, K_p (1/m), T_i (s), K_load (1/Pa)]
 # (docs/baselines.md#feedforward-velocity-feedforward-pi-and-load-pressure-feedback).
@@ -169,7 +174,9 @@ class ControllerSettings:
       controller gets a(t_k) of the plant still driven by F_d(t_(k-1)), and its U reaches the
       valve one period later than control_delay says (at t_(k + 1 + control_delay)).
       "libcosim": "jacobi" on libcosim's clock of integer nanoseconds; "fmpy": "jacobi" from
-      connections at zero, on the clock of the steps added up (fmpy's simulate_ssp).
+      connections at zero, on the clock of the steps added up (fmpy's simulate_ssp);
+      "omsimulator": OMSimulator's fixed-step master, the order of the dependencies on the
+      steps added up, handed as the differences of the points.
     pid_gains: [K_p (1/m), T_i (s), T_d (s)] of the "pid" baseline; empty (the default): tuned
       by Ziegler-Nichols for the run's plant.
     feedforward_gains: [K_v (1), K_p (1/m), T_i (s), K_load (1/Pa)] of the "feedforward"
@@ -237,8 +244,9 @@ class ControllerSettings:
     @property
     def valve_delay(self) -> int:
         """The control periods from the samples at t_k to the valve: control_delay, and one more
-        under a Jacobi master."""
-        return self.control_delay + (self.semantics.order == "jacobi")
+        under a master that steps every FMU side by side (Jacobi's order, or OMSimulator's of
+        the dependencies)."""
+        return self.control_delay + (self.semantics.order != "gauss_seidel")
 
     @property
     def semantics(self) -> MasterSemantics:

@@ -16,7 +16,9 @@ the third-party masters (``master = "libcosim"`` or ``"fmpy"``, MasterSemantics)
 with their clock, which gives the communication points the plant steps from (the nominal
 trajectory and F_d stay those of t_k = k delta, as the scenario FMU counts its steps), and with
 fmpy's start from connections at zero (the plant's first step gets U = 0 and F_d = 0, the
-controller's first call zeros for every measurement and the nominal trajectory).
+controller's first call zeros for every measurement and the nominal trajectory); OMSimulator's
+(``master = "omsimulator"``) is Gauss-Seidel's order of calls with the U computed at t_k at the
+valve at t_(k + 1 + control_delay), on its clock.
 Every plant output (the true values, without the sensor noise), the nominal trajectory and the
 controller's signals are recorded at each t_k; the column U is the valve signal the plant got
 over [t_k, t_k+1], so with a delay it is the controller's U of ControllerSettings.valve_delay rows earlier.
@@ -344,7 +346,8 @@ class _Clock:
     """A master's clock (MasterSemantics.clock), block by block: the communication point of
     each step and the step size it hands the plant (s). On the clock of nanoseconds both are
     libcosim's conversions of its integer times to seconds (cosim/time.hpp): the point
-    count / 1e9, the step the difference of the points it joins."""
+    count / 1e9, the step the difference of the points it joins; on the sum of differences
+    (OMSimulator) the step is the difference of the summed points it joins."""
 
     def __init__(self, kind: str, delta: float) -> None:
         self.kind, self.delta = kind, delta
@@ -358,10 +361,13 @@ class _Clock:
             ends = np.arange(start, stop + 1, dtype=np.int64) * self.nanoseconds / 1e9
             return ends[:-1].tolist(), np.diff(ends).tolist()
         points = []
-        for _ in range(start, stop):
+        for _ in range(start, stop + 1):
             points.append(self._next)
             self._next += self.delta
-        return points, repeat(self.delta)
+        self._next = points.pop()  # the block's end: the next block's first point
+        if self.kind == "sum":
+            return points, repeat(self.delta)
+        return points, [end - point for point, end in zip(points, points[1:] + [self._next])]
 
 
 def _write_failure(recorded: int, error: OSError) -> str:

@@ -19,8 +19,9 @@ libcosim`` and ``--master fmpy`` apply (hydrocyl.control.controller.MASTER_SEMAN
 
 OMSimulator's fixed-step master (``run_omsimulator``) steps every FMU from t_k too, but applies
 the connections in the order of the FMUs' declared dependencies, so the plant's F_d(t_k) and U are
-set before its acceleration and jerk are read: it runs ``hydrocyl run --control-delay 1``, on a
-clock of the steps added up (docs/controller-fmu.md#openmodelicas-omsimulator).
+set before its acceleration and jerk are read: ``hydrocyl run --control-delay 1``'s order, on a
+clock of the steps added up whose differences are the steps, which ``hydrocyl run --master
+omsimulator`` applies (docs/controller-fmu.md#openmodelicas-omsimulator).
 
 Each run returns the tracking error's series at t_1 ... t_N (e = y - y_nom, m).
 """
@@ -163,7 +164,7 @@ def run_omsimulator(ssp: str | Path, duration: float, step: float) -> MasterRun:
 RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim, "omsimulator": run_omsimulator}
 # the settings of python_run (hydrocyl run) with each master's semantics
 SAME_SEMANTICS = {"fmpy": {"master": "fmpy"}, "libcosim": {"master": "libcosim"},
-                  "omsimulator": {"control_delay": 1}}
+                  "omsimulator": {"master": "omsimulator"}}
 
 
 def positions_compared(a: MasterRun, b: MasterRun) -> str:

@@ -21,6 +21,7 @@ from fmpy.validation import validate_fmu
 
 from hydrocyl import cli
 from hydrocyl.cosim.controller_fmu import controller_parameters
+from hydrocyl.cosim import master as master_module
 from hydrocyl.cosim.master import control_steps
 from hydrocyl.cosim.plant import run_cosimulation
 from hydrocyl.cosim.scenario import load_scenario
@@ -173,6 +174,37 @@ def test_fmpy_runs_it_from_connectors_at_zero(tmp_path, fmus):
     assert master.error[0] == first - y_nom
     assert np.isfinite(master.error).all() and master.rms() < 1e-3
 
+
+
+def test_omsimulators_clock_adds_up_the_steps_and_hands_their_differences():
+    """OMSimulator's clock, block by block as the master loop asks for it: the points are the
+    running sum of the step, each step the difference of the two points it joins"""
+    clock, sums, total = master_module._Clock("sum_differences", 1e-3), [], 0.0
+    for _ in range(1001):
+        sums.append(total)
+        total += 1e-3
+    points, steps = [], []
+    for start, stop in ((0, 600), (600, 1000)):
+        block_points, block_steps = clock.block(start, stop)
+        points += block_points
+        steps += list(block_steps)
+    assert points == sums[:1000]
+    assert steps == [b - a for a, b in zip(sums, sums[1:])]
+    assert steps != [1e-3] * 1000  # the differences are not all the step
+
+
+def test_omsimulators_semantics_are_a_delay_of_one_period_on_its_clock():
+    """--master omsimulator: F_d(t_k) set before the plant's outputs are read and U one period
+    later, as --control-delay 1, on the clock above: on Fig. 2 (F_d periodic) the run is
+    --control-delay 1's but for the last bits of the plant's step times, not --master jacobi's"""
+    scenario = load_scenario("fig2", {"duration": DURATION}).with_mode("fixed")
+    omsimulator = python_run(scenario, False, master="omsimulator")
+    delayed = python_run(scenario, False, control_delay=1)
+    assert len(omsimulator.error) == len(delayed.error) == round(DURATION / 1e-3)
+    assert not np.array_equal(omsimulator.error, delayed.error)
+    assert np.max(np.abs(omsimulator.error - delayed.error)) < 1e-12
+    jacobi = python_run(scenario, False, master="jacobi")
+    assert np.max(np.abs(omsimulator.error - jacobi.error)) > 1e-6
 
 FAKE_OMSIMULATOR = """#!{python}
 # writes the MAT file (MATLAB 4, OpenModelica's binTrans layout) OMSimulator would: t_0, then every
