@@ -22,9 +22,9 @@ SEVEN = ("m", "E_oil", "K_v", "F_C", "F_S", "F_v", "v_s")
 DURATION = "2"  # s per programme: a reduced case of the documented 8 s
 
 
-def experiment(tmp_path, *settings: str):
+def experiment(tmp_path, *settings: str, duration: str = DURATION):
     out = tmp_path / "data"
-    argv = ["experiment", "--out", str(out), "--duration", DURATION, "--fmu", str(fmu_path())]
+    argv = ["experiment", "--out", str(out), "--duration", duration, "--fmu", str(fmu_path())]
     for setting in settings:
         argv += ["--set", setting]
     assert cli.main(argv) == 0
@@ -89,14 +89,13 @@ def _check_schema(info: dict, names, recordings) -> None:
 
 
 def test_karnopp_data_fitted_with_lugre_is_flagged(tmp_path):
-    # started at the true values and given 6 evaluations to improve on them: LuGre data fit at
-    # once (the test above); Karnopp's cannot be fitted (a full fit drives F_C to its bound,
-    # minutes of FMU runs: docs/identification.md's example), the residual stays far above
-    # the noise
-    recordings = experiment(tmp_path, "friction_model=2")
-    starts = [f"--start={name}={EXAMPLE_CYLINDER[name]!r}" for name in SEVEN]
-    info = identify(tmp_path, recordings, SEVEN, "--workers", "2", "--no-plot",
-                    "--max-evaluations", "6", *starts)
+    # the documented fit (plant.toml's start, the default 60 evaluations) run to its end on
+    # programmes of 0.5 s (the documented 8 s run for minutes): Karnopp's stick cannot be
+    # explained by LuGre, the residual stays far above the noise and the report flags it
+    recordings = experiment(tmp_path, "friction_model=2", duration="0.5")
+    info = identify(tmp_path, recordings, SEVEN, "--workers", "2", "--no-plot")
+    assert info["converged"], info["message"]
+    assert all(entry["start"] == default_parameters()[name] for name, entry in info["parameters"].items())
     structure = info["structure"]
     assert structure["flagged"] and structure["worst"]["rms_over_noise"] > 3 * structure["limit"]
 
