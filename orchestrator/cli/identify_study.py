@@ -9,6 +9,7 @@ from pathlib import Path
 from hydrocyl.cli.identify import assignments, parse_names
 from hydrocyl.cli.sweep import make_executor, add_executor_options, option
 from hydrocyl.errors import UserError
+from hydrocyl.models.parameters import FRICTION_MODELS
 from hydrocyl.paths import DEFAULT_FMU
 from hydrocyl.studies.identification.coverage import run_coverage, timing, tolerance_check
 from hydrocyl.studies.identification.design import EXAMPLE_CYLINDER, PROGRAMME_DURATION
@@ -18,6 +19,7 @@ from hydrocyl.studies.output_files import write_json
 from hydrocyl.studies.run import output_folder
 
 SEVEN = ",".join(EXAMPLE_CYLINDER)
+STRIBECK = float({name: value for value, name in FRICTION_MODELS.items()}["Stribeck"])  # the static model
 
 
 def register(subparsers) -> None:
@@ -25,7 +27,9 @@ def register(subparsers) -> None:
         "identify-study", help="check the identification: coverage of its intervals, solver error, speed-up",
         description="A seeded Monte Carlo of FITS fits to synthetic recordings of the example "
         "cylinder (both programmes of hydrocyl experiment, DURATION each, noise seeds SEED, SEED+1, "
-        "...): how often each 95 %% interval covers the truth (OUT/coverage.json, OUT/coverage.png); "
+        "...): how often each 95 %% interval covers the truth, the parameters' and the initial "
+        "states' (OUT/coverage.json, OUT/coverage.png); the same for the static friction model "
+        "(OUT/static/, STATIC_FITS fits); "
         "the solver's error at the fit's tolerance against the sensors' noise; and the full fit "
         "of 8 s programmes with one Jacobian serial and parallel side by side (OUT/timing.json).")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
@@ -35,6 +39,9 @@ def register(subparsers) -> None:
                         help="a plant parameter of both the recordings and the fitted model other "
                         "than plant.toml's default (e.g. friction_model=1); repeatable")
     parser.add_argument("--fits", type=int, default=40, help="fits of the Monte Carlo (default: 40)")
+    parser.add_argument("--static-fits", type=int, default=12,
+                        help="fits of the same Monte Carlo with the static friction model "
+                        "(friction_model = Stribeck) in OUT/static/; 0: none (default: 12)")
     parser.add_argument("--duration", type=float, default=2.0,
                         help="each programme's duration in the Monte Carlo, s (default: 2)")
     parser.add_argument("--seed", type=int, default=1, help="the first fit's noise seed (default: 1)")
@@ -47,6 +54,31 @@ def register(subparsers) -> None:
     parser.set_defaults(func=main)
 
 
+def coverage_study(names, fixed: dict, fits: int, args, fmu: str, executor, out: Path) -> None:
+    """One Monte Carlo: run, written to OUT/coverage.json and .png, its shares printed."""
+    from tqdm import tqdm
+    model = "the static friction model" if fixed.get("friction_model") == STRIBECK else "LuGre"
+    print(f"identify-study: {fits} fits of {', '.join(names)} ({model}) to {args.duration:g} s "
+          f"programmes on the {executor.label}")
+    with tqdm(total=fits, desc="coverage", unit="fit", disable=None) as bar:
+        coverage = run_coverage(names, fixed, fits, args.seed, args.duration, fmu, executor,
+                                args.max_evaluations, bar)
+    write_json(coverage, out / "coverage.json")
+    plot_coverage(coverage, out / "coverage.png")
+    print(f"{coverage['converged']} of {fits} fits converged, {coverage['structure_flagged']} "
+          f"flagged; a true 95 % interval covers in {coverage['expected_range'][0]:.0%}-"
+          f"{coverage['expected_range'][1]:.0%} of {fits} fits about 95 % of the time")
+    for kind, shares, errors in (("parameter", coverage["coverage"], coverage["normalised_error"]),
+                                 ("initial state", coverage["initial_state_coverage"],
+                                  coverage["initial_state_normalised_error"])):
+        for name, share in shares.items():
+            error = errors[name]
+            print(f"  {kind} {name}: the interval covers the truth in {share:.0%} of the fits; "
+                  f"(estimate - truth) / half-width: mean {error['mean']:+.2f}, sd {error['sd']:.2f} "
+                  "(a true 95 % interval's: 0, 0.51)")
+    print(f"wrote {out / 'coverage.json'}, {out / 'coverage.png'}")
+
+
 def main(args) -> int:
     names = parse_names(args.parameters)
     fixed = assignments("--set", args.settings)
@@ -57,29 +89,23 @@ def main(args) -> int:
                         f"(the study fits some of {SEVEN})")
     for name in ("--fits", "--duration", "--seed", "--max-evaluations"):
         option(name, getattr(args, name[2:].replace("-", "_")))
+    if args.static_fits < 0:
+        raise UserError(f"--static-fits {args.static_fits}: must be 0 or more")
+    if args.static_fits and "friction_model" in fixed:
+        raise UserError("--static-fits: the static model's Monte Carlo sets friction_model itself; "
+                        "with --set friction_model give --static-fits 0")
     if not Path(args.fmu).exists():
         raise UserError(f"no FMU at {args.fmu} (build it with 'hydrocyl build-fmu')")
     out = output_folder(args.out)
+    studies = [(out, fixed, args.fits)]
+    if args.static_fits:
+        studies.append((output_folder(out / "static"), fixed | {"friction_model": STRIBECK},
+                        args.static_fits))
     fmu = str(Path(args.fmu).resolve())
     executor = make_executor(args)
-    from tqdm import tqdm
     try:
-        print(f"identify-study: {args.fits} fits of {', '.join(names)} to {args.duration:g} s "
-              f"programmes on the {executor.label}")
-        with tqdm(total=args.fits, desc="coverage", unit="fit", disable=None) as bar:
-            coverage = run_coverage(names, fixed, args.fits, args.seed, args.duration, fmu, executor,
-                                    args.max_evaluations, bar)
-        write_json(coverage, out / "coverage.json")
-        plot_coverage(coverage, out / "coverage.png")
-        print(f"{coverage['converged']} of {args.fits} fits converged, {coverage['structure_flagged']} "
-              f"flagged; a true 95 % interval covers in {coverage['expected_range'][0]:.0%}-"
-              f"{coverage['expected_range'][1]:.0%} of {args.fits} fits about 95 % of the time")
-        for name, share in coverage["coverage"].items():
-            error = coverage["normalised_error"][name]
-            print(f"  {name}: the interval covers the truth in {share:.0%} of the fits; (estimate - "
-                  f"truth) / half-width: mean {error['mean']:+.2f}, sd {error['sd']:.2f} (a true "
-                  "95 % interval's: 0, 0.51)")
-        print(f"wrote {out / 'coverage.json'}, {out / 'coverage.png'}")
+        for folder, settings, fits in studies:
+            coverage_study(names, settings, fits, args, fmu, executor, folder)
         if args.no_timing:
             return 0
         tolerance = tolerance_check(names, fixed, args.seed, PROGRAMME_DURATION, fmu)

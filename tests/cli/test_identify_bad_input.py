@@ -85,3 +85,9 @@ def test_wrong_units_and_uneven_sampling(tmp_path, capsys):
 def test_experiment_refuses_a_bad_setting(tmp_path, capsys):
     refused(tmp_path, capsys, ["experiment", "--set", "m=-1"], "plant.m")
     refused(tmp_path, capsys, ["experiment", "--duration", "0"], "--duration 0.0 is outside its range")
+
+
+def test_identify_study_refuses_a_second_friction_model(tmp_path, capsys):
+    refused(tmp_path, capsys, ["identify-study", "--set", "friction_model=1"],
+            "--static-fits: the static model's Monte Carlo sets friction_model itself")
+    refused(tmp_path, capsys, ["identify-study", "--static-fits", "-1"], "--static-fits -1: must be 0 or more")

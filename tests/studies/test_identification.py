@@ -114,21 +114,34 @@ def test_the_noise_level_of_white_noise_on_a_smooth_signal():
 def test_the_coverage_study_counts_what_its_fits_cover(tmp_path):
     out = tmp_path / "study"
     assert cli.main(["identify-study", "--out", str(out), "--fits", "3", "--parameters", "F_C,F_v",
-                     "--duration", "1", "--no-timing", "--workers", "2", "--fmu", str(fmu_path())]) == 0
+                     "--duration", "1", "--no-timing", "--static-fits", "1", "--workers", "2",
+                     "--fmu", str(fmu_path())]) == 0
     coverage = json.loads((out / "coverage.json").read_text())
     assert [row["seed"] for row in coverage["rows"]] == [1, 2, 3]
-    for name in ("F_C", "F_v"):
-        covered = []
-        for row in coverage["rows"]:
-            entry = row["parameters"][name]
-            low, high = entry["ci95"]
-            assert entry["covered"] == (low <= EXAMPLE_CYLINDER[name] <= high)
-            covered.append(entry["covered"])
-        assert coverage["coverage"][name] == sum(covered) / 3
-        assert coverage["normalised_error"][name]["sd"] > 0
+    truths = [("parameters", "coverage", "normalised_error", {n: EXAMPLE_CYLINDER[n] for n in ("F_C", "F_v")}),
+              ("initial_states", "initial_state_coverage", "initial_state_normalised_error",
+               {f"{recording}:{name}": default_parameters()[name] for recording in ("passes", "dynamic")
+                for name in ("y_start", "p_A_start", "p_B_start")})]
+    for kind, shares, errors, truth in truths:
+        assert set(coverage[shares]) == set(truth)
+        for label, value in truth.items():
+            covered = []
+            for row in coverage["rows"]:
+                entry = row[kind][label]
+                low, high = entry["ci95"]
+                assert entry["covered"] == (low <= value <= high)
+                covered.append(entry["covered"])
+            assert coverage[shares][label] == sum(covered) / 3
+            assert coverage[errors][label]["sd"] > 0
     low, high = coverage["expected_range"]
     assert low < 0.95 < high == 1.0
     assert (out / "coverage.png").stat().st_size > 0
+    # the same Monte Carlo on the static friction model, in its own folder
+    static = json.loads((out / "static" / "coverage.json").read_text())
+    assert static["fixed"] == {"friction_model": 1.0} and coverage["fixed"] == {}
+    assert [row["seed"] for row in static["rows"]] == [1]
+    assert set(static["initial_state_coverage"]) == set(truths[1][3])
+    assert (out / "static" / "coverage.png").stat().st_size > 0
 
 
 def test_the_timing_runs_one_jacobian_serial_and_parallel(tmp_path):

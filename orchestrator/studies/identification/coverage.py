@@ -5,7 +5,8 @@ with the serial against the parallel Jacobian, measured side by side.
 
 Every fit of the Monte Carlo records both programmes of hydrocyl.studies.identification.design
 on the example cylinder with its own noise seed (seed + i) and fits the named parameters from
-plant.toml's defaults, its Jacobian serial inside a worker (the fits run in parallel).
+plant.toml's defaults, its Jacobian serial inside a worker (the fits run in parallel). Each
+recording's initial state (INITIAL_STATE, true values plant.toml's or ``fixed``) is counted too.
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ from hydrocyl.models.parameters import default_parameters
 from hydrocyl.studies.identification.data import Experiment, noise_levels
 from hydrocyl.studies.identification.design import (EXAMPLE_CYLINDER, RECORDED, SAMPLING_STEP,
                                                     SensorLevels, programmes, record)
-from hydrocyl.studies.identification.fit import FIT_RTOL, FitProblem, Fitter
+from hydrocyl.studies.identification.fit import FIT_RTOL, INITIAL_STATE, FitProblem, Fitter
 from hydrocyl.studies.identification.uncertainty import analyse
 from hydrocyl.studies.sweep.executors import LostRun, SerialExecutor
 
@@ -59,20 +60,31 @@ def problem_of(experiments, names, fixed: dict, fmu: str) -> FitProblem:
                       noise_levels(experiments, {}), fmu)
 
 
+def initial_truth(recordings, fixed: dict) -> dict[str, float]:
+    """Each recording's (by name) true initial state by its label in the fit
+    (``recording:name``)."""
+    truth = default_parameters() | fixed
+    return {f"{recording}:{name}": truth[name] for recording in recordings for name in INITIAL_STATE}
+
+
 def coverage_fit(job: CoverageJob) -> dict:
-    """One fit of the Monte Carlo: its estimates, intervals, whether each covers the truth."""
+    """One fit of the Monte Carlo: its estimates, intervals, whether each covers the truth (the
+    named parameters', and each recording's initial state's)."""
     experiments = synthetic_experiments(job.names, job.fixed, job.seed, job.duration, job.fmu)
     fitter = Fitter(problem_of(experiments, job.names, job.fixed, job.fmu), SerialExecutor())
     outcome = fitter.fit(job.max_evaluations)
     analysis = analyse(outcome)
     row = {"seed": job.seed, "converged": outcome.converged, "fmu_runs": outcome.fmu_runs,
            "seconds": outcome.seconds, "structure_flagged": analysis["structure"]["flagged"],
-           "parameters": {}}
-    for name in job.names:
-        estimate = analysis["estimates"][name]
-        low, high = estimate["ci95"]
-        row["parameters"][name] = {"value": estimate["value"], "ci95": [low, high],
-                                   "covered": bool(low <= EXAMPLE_CYLINDER[name] <= high)}
+           "parameters": {}, "initial_states": {}}
+    truths = {"parameters": {name: EXAMPLE_CYLINDER[name] for name in job.names},
+              "initial_states": initial_truth([e.name for e in experiments], job.fixed)}
+    for kind, truth in truths.items():
+        for label, value in truth.items():
+            estimate = analysis["estimates"][label]
+            low, high = estimate["ci95"]
+            row[kind][label] = {"value": estimate["value"], "ci95": [low, high],
+                                "covered": bool(low <= value <= high)}
     return row
 
 
@@ -83,25 +95,27 @@ def binomial_range(fits: int, p: float = 0.95) -> tuple[float, float]:
     return max(0.0, p - 1.959963984540054 * sd), min(1.0, p + 1.959963984540054 * sd)
 
 
-def normalised_errors(coverage: dict) -> dict[str, list[float]]:
+def normalised_errors(coverage: dict, kind: str = "parameters") -> dict[str, list[float]]:
     """Each fit's (estimate - truth) over its interval's half-width on the truth's side, by
-    parameter: inside +-1 the interval covers the truth."""
+    parameter (``kind`` "parameters") or initial state ("initial_states"): inside +-1 the
+    interval covers the truth."""
+    truths = coverage["truth"] if kind == "parameters" else coverage["initial_state_truth"]
     errors = {}
-    for name in coverage["parameters"]:
-        truth, errors[name] = coverage["truth"][name], []
+    for name, truth in truths.items():
+        errors[name] = []
         for row in coverage["rows"]:
-            entry = row["parameters"][name]
+            entry = row[kind][name]
             (low, high), value = entry["ci95"], entry["value"]
             half = value - low if value > truth else high - value
             errors[name].append((value - truth) / half if half > 0 else 0.0)
     return errors
 
 
-def scatter(coverage: dict) -> dict:
-    """The normalised errors' mean and standard deviation by parameter; a true 95 % interval's
-    would be 0 and 1/1.96 = 0.51."""
+def scatter(coverage: dict, kind: str = "parameters") -> dict:
+    """The normalised errors' mean and standard deviation by parameter or initial state; a true
+    95 % interval's would be 0 and 1/1.96 = 0.51."""
     return {name: {"mean": float(np.mean(e)), "sd": float(np.std(e))}
-            for name, e in normalised_errors(coverage).items()}
+            for name, e in normalised_errors(coverage, kind).items()}
 
 
 def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu: str, executor,
@@ -116,13 +130,21 @@ def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu:
         if bar is not None:
             bar.update(1)
     rows.sort(key=lambda r: r["seed"])
-    coverage = {name: sum(r["parameters"][name]["covered"] for r in rows) / len(rows) for name in names}
+
+    def share(kind: str, label: str) -> float:
+        return sum(r[kind][label]["covered"] for r in rows) / len(rows)
+
+    initial = initial_truth([programme.name for programme in programmes(duration)], fixed)
     result = {"fits": fits, "parameters": list(names), "fixed": fixed, "duration": duration, "seed": seed,
-            "truth": {name: EXAMPLE_CYLINDER[name] for name in names}, "coverage": coverage,
-            "expected_range": list(binomial_range(fits)),
-            "converged": sum(r["converged"] for r in rows),
-            "structure_flagged": sum(r["structure_flagged"] for r in rows), "rows": rows}
-    return result | {"normalised_error": scatter(result)}
+              "truth": {name: EXAMPLE_CYLINDER[name] for name in names},
+              "coverage": {name: share("parameters", name) for name in names},
+              "initial_state_truth": initial,
+              "initial_state_coverage": {label: share("initial_states", label) for label in initial},
+              "expected_range": list(binomial_range(fits)),
+              "converged": sum(r["converged"] for r in rows),
+              "structure_flagged": sum(r["structure_flagged"] for r in rows), "rows": rows}
+    return result | {"normalised_error": scatter(result),
+                     "initial_state_normalised_error": scatter(result, "initial_states")}
 
 
 def tolerance_check(names, fixed: dict, seed: int, duration: float, fmu: str) -> dict:
