@@ -170,6 +170,8 @@ RANGES: dict[str, Range] = {
     "--max-evaluations": Range(1, 10_000, "1", integer=True),
     "--noise": Range(1e-30, LARGEST_FLOAT, "the signal's", "a positive noise level"),
     "--fits": Range(1, 10_000, "1", integer=True),
+    "--shooting": Range(1e-6, 3600.0, "s", "a multiple-shooting segment (at least one sampling step "
+                        "of the recordings, checked with them)"),
 }
 
 

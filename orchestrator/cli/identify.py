@@ -11,7 +11,8 @@ from hydrocyl.errors import UserError
 from hydrocyl.models import ranges
 from hydrocyl.paths import DEFAULT_FMU
 from hydrocyl.studies.identification.data import FITTED_SIGNALS, noise_levels, read_experiment
-from hydrocyl.studies.identification.fit import FIT_RTOL, FitProblem, Fitter, check_fitted
+from hydrocyl.studies.identification.fit import (FIT_RTOL, SHOOTING_SIGNALS, FitProblem, Fitter,
+                                                 check_fitted)
 from hydrocyl.models.parameters import default_parameters
 from hydrocyl.studies.identification.report import (interval_text, plot_fit, summary,
                                                     write_scenario, write_summary)
@@ -47,6 +48,11 @@ def register(subparsers) -> None:
                         "DAC holds them) or linear (first)")
     parser.add_argument("--rtol", type=float, default=FIT_RTOL,
                         help=f"the embedded solver's tolerance during the fit (default: {FIT_RTOL:g})")
+    parser.add_argument("--shooting", type=float, default=None, metavar="SECONDS",
+                        help="multiple shooting: cut each recording into segments of SECONDS, each "
+                        "simulated from its own estimated state, tied by continuity residuals (for "
+                        "the static friction model's stick-slip; needs y, p_A and p_B recorded; "
+                        "default: off, one simulation per recording)")
     parser.add_argument("--max-evaluations", type=int, default=60,
                         help="the most residual evaluations of the fit (default: 60)")
     parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"the plant FMU (default: {DEFAULT_FMU})")
@@ -96,7 +102,22 @@ def parse(args) -> tuple[list[str], dict, dict, dict]:
     if wrong:
         raise UserError(f"--rtol {args.rtol!r} {wrong}")
     option("--max-evaluations", args.max_evaluations)
+    if args.shooting is not None:
+        option("--shooting", args.shooting)
     return names, start, fixed, noise
+
+
+def check_shooting_data(seconds: float, experiments) -> None:
+    """A UserError of one line for recordings multiple shooting cannot start its segments from:
+    a segment shorter than a sampling step, or a state's signal not recorded."""
+    for experiment in experiments:
+        missing = [name for name in SHOOTING_SIGNALS if name not in experiment.measured]
+        if missing:
+            raise UserError(f"{experiment.path}: --shooting needs {', '.join(SHOOTING_SIGNALS)} "
+                            f"recorded (its segments start from them); {missing[0]!r} is not")
+        if seconds < experiment.step:
+            raise UserError(f"--shooting {seconds:g}: shorter than {experiment.path}'s sampling "
+                            f"step {experiment.step:g} s")
 
 
 def main(args) -> int:
@@ -108,17 +129,22 @@ def main(args) -> int:
             raise UserError(f"{experiment.path}: the same name as {seen[experiment.name]}: recordings "
                             "are told apart by their file names")
         seen[experiment.name] = experiment.path
+    if args.shooting is not None:
+        check_shooting_data(args.shooting, experiments)
     levels = noise_levels(experiments, noise)
     if not args.scheduler and not Path(args.fmu).exists():
         raise UserError(f"no FMU at {args.fmu} (build it with 'hydrocyl build-fmu')")
     out = output_folder(args.out)
     defaults = default_parameters()
     problem = FitProblem(experiments, tuple(names), {n: start.get(n, defaults[n]) for n in names},
-                         defaults | fixed, levels, str(Path(args.fmu).resolve()), args.hold, args.rtol)
+                         defaults | fixed, levels, str(Path(args.fmu).resolve()), args.hold, args.rtol,
+                         args.shooting)
     executor = make_executor(args)
     rows = sum(e.rows for e in experiments)
+    shooting = (f", multiple shooting in {len(problem.segment_keys())} segments of "
+                f"{args.shooting:g} s" if args.shooting is not None else "")
     print(f"identify {', '.join(names)} from {len(experiments)} recordings ({rows} samples), "
-          f"{len(problem.unknowns)} unknowns with the initial states, on the {executor.label}")
+          f"{len(problem.unknowns)} unknowns with the initial states{shooting}, on the {executor.label}")
     from tqdm import tqdm
     bar = tqdm(desc="identify", unit="FMU run", disable=None)
     try:

@@ -71,6 +71,14 @@ def test_other_bad_options(tmp_path, capsys):
     refused(tmp_path, capsys, base + ["--set", "m=abc"], "--set m: 'abc' is not a number")
     refused(tmp_path, capsys, base + ["--set", "F_C=3"], "F_C is fitted (--parameters), not fixed")
     refused(tmp_path, capsys, base + ["--set", "friction_model=5"], "friction_model")
+    refused(tmp_path, capsys, base + ["--shooting", "0"], "--shooting 0.0 is outside its range")
+    refused(tmp_path, capsys, base + ["--shooting", "nan"], "--shooting nan is outside its range")
+    refused(tmp_path, capsys, base + ["--shooting", "1e-4"], "--shooting 0.0001: shorter than",
+            "sampling step 0.001 s")
+    no_p_B = recording(tmp_path, "time [s],U [1],F_d [N],y [m],p_A [Pa]\n" + "".join(
+        row.rsplit(",", 1)[0] + "\n" for row in rows()), "no_p_B")
+    refused(tmp_path, capsys, ["identify", str(no_p_B), "--parameters", "F_C", "--shooting", "0.01"],
+            "--shooting needs y, p_A, p_B recorded", "'p_B' is not")
 
 
 def test_wrong_units_and_uneven_sampling(tmp_path, capsys):

@@ -9,6 +9,16 @@ signal. The Jacobian is taken by forward differences of FD_STEP in x, its column
 sent to an executor of hydrocyl.studies.sweep (serial, a local pool, Dask) at once; an initial
 state's column needs only its own experiment's run. The fit is scipy's trust-region reflective
 ``least_squares``.
+
+Multiple shooting (``shooting``, in s; Bock's method): each recording is cut into segments of
+that length, each simulated from its own initial state. The first segment's is the recording's
+state at rest, as without shooting; each later segment's state (SEGMENT_STATE: y, v, p_A, p_B,
+and LuGre's z) is unknown too, started from the measured samples at the segment's first sample
+(v from a central difference of the measured position over +-VELOCITY_SPAN samples, z from 0).
+A continuity residual per state and segment boundary, CONTINUITY_WEIGHT (the previous
+segment's simulated end state - the next segment's start) / the state's scale (its signal's
+noise level; v: y's over the sampling step; z: y's), ties them together. A segment state's
+Jacobian column reruns its segment only, a parameter's all segments.
 """
 from __future__ import annotations
 
@@ -27,13 +37,25 @@ from hydrocyl.studies.identification.data import Experiment
 from hydrocyl.studies.sweep.executors import LostRun
 
 INITIAL_STATE = ("y_start", "p_A_start", "p_B_start")
-INITIAL_SCALES = {"y_start": 1e-3, "p_A_start": 1e5, "p_B_start": 1e5}  # m, Pa, Pa
+INITIAL_SCALES = {"y_start": 1e-3, "v_start": 1e-3, "p_A_start": 1e5, "p_B_start": 1e5,
+                  "z_start": 1e-6}  # m, m/s, Pa, Pa, m
 # The measured signal each initial state is first guessed from (its first sample).
 INITIAL_SIGNAL = {"y_start": "y", "p_A_start": "p_A", "p_B_start": "p_B"}
 # The plant parameters a fit may name: all but the codes, the solver's tolerances and the
 # initial state (which every fit estimates).
 NOT_FITTED = ("friction_model", "solver", "rtol", "atol", "y_start", "v_start", "p_A_start",
               "p_B_start", "z_start")
+# Multiple shooting: the unknown state of each segment after a recording's first (z for LuGre
+# only: the static models hold it at z_start), the FMU output each is continued by, the
+# measured signal it is started from and scaled by (v: y's difference; z: from 0, y's scale).
+SEGMENT_STATE = ("y_start", "v_start", "p_A_start", "p_B_start")
+LUGRE_STATE = "z_start"
+STATE_OUTPUT = {"y_start": "y", "v_start": "v", "p_A_start": "p_A", "p_B_start": "p_B", "z_start": "z"}
+SHOOTING_SIGNALS = ("y", "p_A", "p_B")
+VELOCITY_SPAN = 5  # samples each side of the central difference a segment's v is started from
+# The continuity residuals' weight over the states' scales: a gap of 1/CONTINUITY_WEIGHT of a
+# noise level costs as much as one sample's residual at its noise level (docs/identification.md).
+CONTINUITY_WEIGHT = 10.0
 FD_STEP = 1e-4  # in x: a relative change of 1e-4 of a parameter, 0.1 um of y_start, 10 Pa of a pressure
 # The embedded solver's relative tolerance during a fit (docs/identification.md: its error is
 # below 1e-3 of the data-sheet sensors' noise, measured against a 100 times tighter solution).
@@ -90,6 +112,7 @@ class Unknown:
     name: str
     start: float
     experiment: int | None = None
+    segment: int = 0
 
     @property
     def log(self) -> bool:
@@ -141,7 +164,8 @@ def simulate_job(job: SimulationJob) -> dict[str, np.ndarray] | str:
 @dataclass
 class FitProblem:
     """What to fit: the experiments, the named parameters (starting from ``start``, plant names),
-    the plant's other parameters ``fixed``, each experiment's noise level per signal."""
+    the plant's other parameters ``fixed``, each experiment's noise level per signal;
+    ``shooting`` the segments' length (s) of multiple shooting, None for none."""
 
     experiments: list[Experiment]
     names: tuple[str, ...]
@@ -151,43 +175,97 @@ class FitProblem:
     fmu: str
     hold: str = "zero"
     tolerance: float = FIT_RTOL
+    shooting: float | None = None
     unknowns: list[Unknown] = field(init=False)
+    segments: list[list[tuple[int, int]]] = field(init=False)
 
     def __post_init__(self):
         self.unknowns = [Unknown(name, self.start[name]) for name in self.names]
+        self.segments = []
+        states = SEGMENT_STATE + ((LUGRE_STATE,) if self.fixed.get("friction_model") == 0 else ())
         for index, experiment in enumerate(self.experiments):
             for name in INITIAL_STATE:
                 signal = INITIAL_SIGNAL[name]
                 first = (experiment.measured[signal][0] if signal in experiment.measured
                          else self.fixed[name])
                 self.unknowns.append(Unknown(name, float(first), index))
+            length = (experiment.rows - 1 if self.shooting is None
+                      else max(1, round(self.shooting / experiment.step)))
+            firsts = range(0, experiment.rows - 1, length)
+            self.segments.append([(k, min(k + length, experiment.rows - 1)) for k in firsts])
+            for segment, k in enumerate(firsts[1:], 1):
+                self.unknowns += [Unknown(name, self._measured_state(experiment, name, k), index, segment)
+                                  for name in states]
+        self.position = {(u.experiment, u.segment, u.name): j for j, u in enumerate(self.unknowns)
+                         if u.segment}
+
+    @staticmethod
+    def _measured_state(experiment: Experiment, name: str, k: int) -> float:
+        if name == LUGRE_STATE:
+            return 0.0
+        y = experiment.measured["y"]
+        if name == "v_start":
+            low, high = max(k - VELOCITY_SPAN, 0), min(k + VELOCITY_SPAN, experiment.rows - 1)
+            return float(y[high] - y[low]) / ((high - low) * experiment.step)
+        return float(experiment.measured[STATE_OUTPUT[name]][k])
 
     def labels(self) -> list[str]:
-        return [u.name if u.experiment is None else f"{self.experiments[u.experiment].name}:{u.name}"
-                for u in self.unknowns]
+        return [u.name if u.experiment is None else self.state_label(u) for u in self.unknowns]
 
-    def parameters(self, x: np.ndarray, index: int) -> dict[str, float]:
-        """The FMU's parameters for experiment ``index`` at ``x``: at rest at its initial state."""
+    def state_label(self, unknown: Unknown) -> str:
+        experiment = self.experiments[unknown.experiment]
+        if not unknown.segment:
+            return f"{experiment.name}:{unknown.name}"
+        start = self.segments[unknown.experiment][unknown.segment][0] * experiment.step
+        return f"{experiment.name}@{start:g}s:{unknown.name}"
+
+    def parameters(self, x: np.ndarray, index: int, segment: int = 0) -> dict[str, float]:
+        """The FMU's parameters for segment ``segment`` of experiment ``index`` at ``x``: the
+        first at rest at its initial state, a later one at its own."""
         values = dict(self.fixed) | {"v_start": 0.0, "z_start": 0.0}
         for unknown, xi in zip(self.unknowns, x):
-            if unknown.experiment in (None, index):
+            if unknown.experiment is None or (unknown.experiment, unknown.segment) == (index, segment):
                 values[unknown.name] = unknown.value(float(xi))
         return values
 
-    def job(self, x: np.ndarray, index: int, key: tuple) -> SimulationJob:
+    def job(self, x: np.ndarray, index: int, segment: int, key: tuple) -> SimulationJob:
         experiment = self.experiments[index]
-        return SimulationJob(key, self.fmu, self.parameters(x, index), experiment.step,
-                             experiment.U, experiment.F_d, tuple(experiment.measured), self.hold,
-                             self.tolerance)
+        first, last = self.segments[index][segment]
+        signals = tuple(dict.fromkeys((*experiment.measured, *(
+            STATE_OUTPUT.values() if len(self.segments[index]) > 1 else ()))))
+        return SimulationJob(key, self.fmu, self.parameters(x, index, segment), experiment.step,
+                             experiment.U[first:last + 1], experiment.F_d[first:last + 1],
+                             signals, self.hold, self.tolerance)
 
-    def scaled_residuals(self, index: int, simulated: dict[str, np.ndarray]) -> np.ndarray:
-        experiment, noise = self.experiments[index], self.noise[index]
-        return np.concatenate([(experiment.measured[name][1:] - simulated[name]) / noise[name]
-                               for name in experiment.measured])
+    def segment_keys(self) -> list[tuple[int, int]]:
+        return [(i, s) for i, segments in enumerate(self.segments) for s in range(len(segments))]
+
+    def scaled_residuals(self, x: np.ndarray, simulated: dict[tuple[int, int], dict]) -> np.ndarray:
+        """The measured signals' residuals (experiment by experiment, signal by signal, in time)
+        over their noise levels, then the continuity residuals; ``simulated`` by (experiment,
+        segment)."""
+        parts, continuity = [], []
+        for index, (experiment, noise) in enumerate(zip(self.experiments, self.noise)):
+            segments = range(len(self.segments[index]))
+            for name in experiment.measured:
+                fitted = np.concatenate([simulated[(index, s)][name] for s in segments])
+                parts.append((experiment.measured[name][1:] - fitted) / noise[name])
+            for (i, s, name), j in self.position.items():
+                if i == index:
+                    end = simulated[(index, s - 1)][STATE_OUTPUT[name]][-1]
+                    continuity.append(CONTINUITY_WEIGHT * (end - self.unknowns[j].value(float(x[j])))
+                                      / self.state_scale(index, name))
+        return np.concatenate(parts + [np.array(continuity)])
+
+    def state_scale(self, index: int, name: str) -> float:
+        noise = self.noise[index]
+        if name == "v_start":
+            return noise["y"] / self.experiments[index].step
+        return noise["y"] if name == LUGRE_STATE else noise[STATE_OUTPUT[name]]
 
     @property
     def residual_count(self) -> int:
-        return sum((e.rows - 1) * len(e.measured) for e in self.experiments)
+        return sum((e.rows - 1) * len(e.measured) for e in self.experiments) + len(self.position)
 
 
 class FitFailed(UserError):
@@ -215,56 +293,63 @@ class Fitter:
                 self.bar.update(1)
         return results
 
-    def _experiment_residuals(self, x: np.ndarray) -> list[np.ndarray | str]:
+    def _simulate(self, x: np.ndarray) -> dict[tuple[int, int], dict | str]:
+        """Every segment's simulation at ``x`` (the last one's cached)."""
         key = np.asarray(x, dtype=float).tobytes()
         if self._cached is not None and self._cached[0] == key:
             return self._cached[1]
         problem = self.problem
-        results = self._run([problem.job(x, i, (i,)) for i in range(len(problem.experiments))])
-        parts = [results[(i,)] if isinstance(results[(i,)], str)
-                 else problem.scaled_residuals(i, results[(i,)]) for i in range(len(problem.experiments))]
-        self._cached = (key, parts)
-        return parts
+        results = self._run([problem.job(x, i, s, (i, s)) for i, s in problem.segment_keys()])
+        self._cached = (key, results)
+        return results
+
+    @staticmethod
+    def _refusal(results: dict) -> str | None:
+        return next((result for result in results.values() if isinstance(result, str)), None)
 
     def residuals(self, x: np.ndarray) -> np.ndarray:
-        parts = self._experiment_residuals(x)
-        if any(isinstance(part, str) for part in parts):
+        results = self._simulate(x)
+        if self._refusal(results):
             # a trial point the FMU refuses: the trust region shrinks (least_squares' trf
             # takes a non-finite residual so)
             return np.full(self.problem.residual_count, np.nan)
-        return np.concatenate(parts)
+        return self.problem.scaled_residuals(x, results)
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         problem = self.problem
-        base = self._experiment_residuals(x)
-        refused = next((part for part in base if isinstance(part, str)), None)
+        base = self._simulate(x)
+        refused = self._refusal(base)
         if refused:
             raise FitFailed(f"the plant FMU refused the fit's point: {refused}")
         jobs = []
         for j, unknown in enumerate(problem.unknowns):
             shifted = np.array(x, dtype=float)
             shifted[j] += FD_STEP
-            indices = range(len(problem.experiments)) if unknown.experiment is None else [unknown.experiment]
-            jobs += [problem.job(shifted, i, (i, j)) for i in indices]
+            keys = (problem.segment_keys() if unknown.experiment is None
+                    else [(unknown.experiment, unknown.segment)])
+            jobs += [problem.job(shifted, i, s, (i, s, j)) for i, s in keys]
         results = self._run(jobs)
-        sizes = [len(part) for part in base]
-        offsets = np.concatenate([[0], np.cumsum(sizes)])
-        J = np.zeros((offsets[-1], len(problem.unknowns)))
-        for (i, j), result in results.items():
+        columns: dict[int, dict] = {}
+        for (i, s, j), result in results.items():
             if isinstance(result, str):
                 raise FitFailed(f"the plant FMU refused {problem.labels()[j]} shifted by "
                                 f"{FD_STEP:g} for the Jacobian: {result}")
-            J[offsets[i]:offsets[i + 1], j] = (problem.scaled_residuals(i, result) - base[i]) / FD_STEP
+            columns.setdefault(j, {})[(i, s)] = result
+        residuals = problem.scaled_residuals(x, base)
+        J = np.zeros((len(residuals), len(problem.unknowns)))
+        for j, rerun in columns.items():
+            shifted = np.array(x, dtype=float)
+            shifted[j] += FD_STEP
+            J[:, j] = (problem.scaled_residuals(shifted, base | rerun) - residuals) / FD_STEP
         self.iterations += 1
         if self.bar is not None:
-            self.bar.set_postfix_str(f"Jacobian {self.iterations}, cost {0.5 * sum(float(p @ p) for p in base):.6g}")
+            self.bar.set_postfix_str(f"Jacobian {self.iterations}, cost {0.5 * float(residuals @ residuals):.6g}")
         return J
 
     def fit(self, max_evaluations: int) -> "FitOutcome":
         problem = self.problem
         x0 = np.zeros(len(problem.unknowns))
-        first = self._experiment_residuals(x0)
-        refused = next((part for part in first if isinstance(part, str)), None)
+        refused = self._refusal(self._simulate(x0))
         if refused:
             raise FitFailed(f"the plant FMU refuses the fit's start: {refused}")
         low, high = zip(*(u.bounds() for u in problem.unknowns))

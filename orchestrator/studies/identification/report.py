@@ -41,12 +41,14 @@ SCALES = {"p_A": (1e-5, "bar"), "p_B": (1e-5, "bar"), "y": (1e3, "mm")}
 def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict) -> dict:
     problem = outcome.problem
     unit = units()
-    parameters, initial = {}, {e.name: {} for e in problem.experiments}
+    parameters, initial, segments = {}, {e.name: {} for e in problem.experiments}, {}
     for label, unknown in zip(analysis["labels"], problem.unknowns):
         entry = analysis["estimates"][label] | {"unit": unit[unknown.name]}
         entry = {key: entry[key] for key in ("value", "ci95", "unit", "start")}
         if unknown.experiment is None:
             parameters[unknown.name] = entry
+        elif unknown.segment:
+            segments.setdefault(problem.experiments[unknown.experiment].name, {})[label] = entry
         else:
             initial[problem.experiments[unknown.experiment].name][unknown.name] = entry
     return {"parameters": parameters, "initial_states": initial,
@@ -60,7 +62,9 @@ def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict) -> 
             "experiments": [{"name": e.name, "file": str(e.path), "rows": e.rows, "step": e.step,
                              "signals": list(e.measured)} for e in problem.experiments],
             "fixed": fixed, "hold": problem.hold, "tolerance": problem.tolerance,
-            "executor": executor}
+            "executor": executor} | ({"shooting": {"segment_s": problem.shooting,
+                                                    "segment_states": segments}}
+                                      if problem.shooting is not None else {})
 
 
 def interval_text(value: float, low: float, high: float) -> str:
