@@ -20,9 +20,6 @@ from hydrocyl.studies.run import output_folder
 
 SEVEN = ",".join(EXAMPLE_CYLINDER)
 STRIBECK = float({name: value for value, name in FRICTION_MODELS.items()}["Stribeck"])  # the static model
-# The static model's Monte Carlo fits by multiple shooting in segments of this length, s
-# (hydrocyl identify --shooting; docs/identification.md says why this length).
-STATIC_SHOOTING = 0.25
 
 
 def register(subparsers) -> None:
@@ -44,8 +41,7 @@ def register(subparsers) -> None:
     parser.add_argument("--fits", type=int, default=40, help="fits of the Monte Carlo (default: 40)")
     parser.add_argument("--static-fits", type=int, default=12,
                         help="fits of the same Monte Carlo with the static friction model "
-                        "(friction_model = Stribeck), fitted by multiple shooting in segments of "
-                        f"{STATIC_SHOOTING:g} s, in OUT/static/; 0: none (default: 12)")
+                        "(friction_model = Stribeck) in OUT/static/; 0: none (default: 12)")
     parser.add_argument("--duration", type=float, default=2.0,
                         help="each programme's duration in the Monte Carlo, s (default: 2)")
     parser.add_argument("--seed", type=int, default=1, help="the first fit's noise seed (default: 1)")
@@ -58,17 +54,15 @@ def register(subparsers) -> None:
     parser.set_defaults(func=main)
 
 
-def coverage_study(names, fixed: dict, fits: int, args, fmu: str, executor, out: Path,
-                   shooting: float | None) -> None:
+def coverage_study(names, fixed: dict, fits: int, args, fmu: str, executor, out: Path) -> None:
     """One Monte Carlo: run, written to OUT/coverage.json and .png, its shares printed."""
     from tqdm import tqdm
     model = "the static friction model" if fixed.get("friction_model") == STRIBECK else "LuGre"
-    method = f", multiple shooting in segments of {shooting:g} s" if shooting is not None else ""
-    print(f"identify-study: {fits} fits of {', '.join(names)} ({model}{method}) to {args.duration:g} s "
+    print(f"identify-study: {fits} fits of {', '.join(names)} ({model}) to {args.duration:g} s "
           f"programmes on the {executor.label}")
     with tqdm(total=fits, desc="coverage", unit="fit", disable=None) as bar:
         coverage = run_coverage(names, fixed, fits, args.seed, args.duration, fmu, executor,
-                                args.max_evaluations, bar, shooting)
+                                args.max_evaluations, bar)
     write_json(coverage, out / "coverage.json")
     plot_coverage(coverage, out / "coverage.png")
     print(f"{coverage['converged']} of {fits} fits converged, {coverage['structure_flagged']} "
@@ -103,15 +97,15 @@ def main(args) -> int:
     if not Path(args.fmu).exists():
         raise UserError(f"no FMU at {args.fmu} (build it with 'hydrocyl build-fmu')")
     out = output_folder(args.out)
-    studies = [(out, fixed, args.fits, None)]
+    studies = [(out, fixed, args.fits)]
     if args.static_fits:
         studies.append((output_folder(out / "static"), fixed | {"friction_model": STRIBECK},
-                        args.static_fits, STATIC_SHOOTING))
+                        args.static_fits))
     fmu = str(Path(args.fmu).resolve())
     executor = make_executor(args)
     try:
-        for folder, settings, fits, shooting in studies:
-            coverage_study(names, settings, fits, args, fmu, executor, folder, shooting)
+        for folder, settings, fits in studies:
+            coverage_study(names, settings, fits, args, fmu, executor, folder)
         if args.no_timing:
             return 0
         tolerance = tolerance_check(names, fixed, args.seed, PROGRAMME_DURATION, fmu)

@@ -16,7 +16,6 @@ from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.models.parameters import default_parameters
 from hydrocyl.studies.identification.data import noise_level
 from hydrocyl.studies.identification.design import EXAMPLE_CYLINDER
-from hydrocyl.cli.identify_study import STATIC_SHOOTING
 from support import fmu_path
 
 SEVEN = ("m", "E_oil", "K_v", "F_C", "F_S", "F_v", "v_s")
@@ -140,8 +139,6 @@ def test_the_coverage_study_counts_what_its_fits_cover(tmp_path):
     # the same Monte Carlo on the static friction model, in its own folder
     static = json.loads((out / "static" / "coverage.json").read_text())
     assert static["fixed"] == {"friction_model": 1.0} and coverage["fixed"] == {}
-    # fitted by multiple shooting (the LuGre Monte Carlo by one simulation per recording)
-    assert static["shooting"] == STATIC_SHOOTING and "shooting" not in coverage
     assert [row["seed"] for row in static["rows"]] == [1]
     assert set(static["initial_state_coverage"]) == set(truths[1][3])
     assert (out / "static" / "coverage.png").stat().st_size > 0

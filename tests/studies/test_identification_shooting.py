@@ -12,7 +12,8 @@ import numpy as np
 from hydrocyl.cosim.plant import run_cosimulation
 from hydrocyl.models.parameters import default_parameters
 from hydrocyl.studies.identification import fit
-from hydrocyl.studies.identification.coverage import problem_of, synthetic_experiments
+from hydrocyl.studies.identification.coverage import synthetic_experiments
+from hydrocyl.studies.identification.data import noise_levels
 from hydrocyl.studies.identification.design import EXAMPLE_CYLINDER
 from hydrocyl.studies.sweep.executors import SerialExecutor
 from support import fmu_path
@@ -43,7 +44,10 @@ def truth_point(problem: fit.FitProblem, fmu: str) -> np.ndarray:
 def test_segments_at_the_truth_continue_each_other_and_the_single_simulation():
     fmu = str(fmu_path())
     experiments = synthetic_experiments(NAMES, STATIC, 1, DURATION, fmu)
-    single, shooting = (problem_of(experiments, NAMES, STATIC, fmu, seconds) for seconds in (None, 0.1))
+    defaults = default_parameters()
+    single, shooting = (fit.FitProblem(experiments, NAMES, {n: defaults[n] for n in NAMES},
+                                       defaults | STATIC, noise_levels(experiments, {}), fmu,
+                                       shooting=seconds) for seconds in (None, 0.1))
     assert [len(s) for s in shooting.segments] == [3, 3]
     assert shooting.segments[0] == [(0, 100), (100, 200), (200, 300)]
     # F_C, each recording's state at rest, and y, v, p_A, p_B (no z: a static model) of its

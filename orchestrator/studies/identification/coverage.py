@@ -5,8 +5,7 @@ with the serial against the parallel Jacobian, measured side by side.
 
 Every fit of the Monte Carlo records both programmes of hydrocyl.studies.identification.design
 on the example cylinder with its own noise seed (seed + i) and fits the named parameters from
-plant.toml's defaults (by multiple shooting where ``shooting`` says), its Jacobian serial inside
-a worker (the fits run in parallel). Each
+plant.toml's defaults, its Jacobian serial inside a worker (the fits run in parallel). Each
 recording's initial state (INITIAL_STATE, true values plant.toml's or ``fixed``) is counted too.
 """
 from __future__ import annotations
@@ -40,7 +39,6 @@ class CoverageJob:
     duration: float
     fmu: str
     max_evaluations: int
-    shooting: float | None = None
 
 
 def synthetic_experiments(names, fixed: dict, seed: int, duration: float, fmu: str) -> list[Experiment]:
@@ -56,10 +54,10 @@ def synthetic_experiments(names, fixed: dict, seed: int, duration: float, fmu: s
     return experiments
 
 
-def problem_of(experiments, names, fixed: dict, fmu: str, shooting: float | None = None) -> FitProblem:
+def problem_of(experiments, names, fixed: dict, fmu: str) -> FitProblem:
     defaults = default_parameters()
     return FitProblem(experiments, tuple(names), {n: defaults[n] for n in names}, defaults | fixed,
-                      noise_levels(experiments, {}), fmu, shooting=shooting)
+                      noise_levels(experiments, {}), fmu)
 
 
 def initial_truth(recordings, fixed: dict) -> dict[str, float]:
@@ -73,8 +71,7 @@ def coverage_fit(job: CoverageJob) -> dict:
     """One fit of the Monte Carlo: its estimates, intervals, whether each covers the truth (the
     named parameters', and each recording's initial state's)."""
     experiments = synthetic_experiments(job.names, job.fixed, job.seed, job.duration, job.fmu)
-    fitter = Fitter(problem_of(experiments, job.names, job.fixed, job.fmu, job.shooting),
-                    SerialExecutor())
+    fitter = Fitter(problem_of(experiments, job.names, job.fixed, job.fmu), SerialExecutor())
     outcome = fitter.fit(job.max_evaluations)
     analysis = analyse(outcome)
     row = {"seed": job.seed, "converged": outcome.converged, "fmu_runs": outcome.fmu_runs,
@@ -122,8 +119,8 @@ def scatter(coverage: dict, kind: str = "parameters") -> dict:
 
 
 def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu: str, executor,
-                 max_evaluations: int, bar=None, shooting: float | None = None) -> dict:
-    jobs = [CoverageJob(tuple(names), fixed, seed + i, duration, fmu, max_evaluations, shooting)
+                 max_evaluations: int, bar=None) -> dict:
+    jobs = [CoverageJob(tuple(names), fixed, seed + i, duration, fmu, max_evaluations)
             for i in range(fits)]
     rows = []
     for _, row in executor.run(jobs, coverage_fit):
@@ -139,7 +136,6 @@ def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu:
 
     initial = initial_truth([programme.name for programme in programmes(duration)], fixed)
     result = {"fits": fits, "parameters": list(names), "fixed": fixed, "duration": duration, "seed": seed,
-              **({"shooting": shooting} if shooting is not None else {}),
               "truth": {name: EXAMPLE_CYLINDER[name] for name in names},
               "coverage": {name: share("parameters", name) for name in names},
               "initial_state_truth": initial,
