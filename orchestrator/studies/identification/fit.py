@@ -32,7 +32,7 @@ from scipy.optimize import least_squares
 from hydrocyl.cosim.plant import PlantError, run_cosimulation
 from hydrocyl.errors import UserError
 from hydrocyl.models import ranges
-from hydrocyl.models.parameters import check_parameters, default_parameters
+from hydrocyl.models.parameters import FRICTION_MODELS, check_parameters, default_parameters
 from hydrocyl.studies.identification.data import Experiment
 from hydrocyl.studies.sweep.executors import LostRun
 
@@ -50,6 +50,7 @@ NOT_FITTED = ("friction_model", "solver", "rtol", "atol", "y_start", "v_start", 
 # measured signal it is started from and scaled by (v: y's difference; z: from 0, y's scale).
 SEGMENT_STATE = ("y_start", "v_start", "p_A_start", "p_B_start")
 LUGRE_STATE = "z_start"
+LUGRE = {name: code for code, name in FRICTION_MODELS.items()}["LuGre"]
 STATE_OUTPUT = {"y_start": "y", "v_start": "v", "p_A_start": "p_A", "p_B_start": "p_B", "z_start": "z"}
 SHOOTING_SIGNALS = ("y", "p_A", "p_B")
 VELOCITY_SPAN = 5  # samples each side of the central difference a segment's v is started from
@@ -107,7 +108,8 @@ def check_fitted(names: list[str], start: dict[str, float], fixed: dict[str, flo
 @dataclass(frozen=True)
 class Unknown:
     """One unknown of the fit: a plant parameter (``experiment`` None) or the initial state
-    ``name`` of experiment ``experiment``; ``start`` is its value at x = 0."""
+    ``name`` of segment ``segment`` (0: the recording's start) of experiment ``experiment``;
+    ``start`` is its value at x = 0."""
 
     name: str
     start: float
@@ -177,12 +179,15 @@ class FitProblem:
     tolerance: float = FIT_RTOL
     shooting: float | None = None
     unknowns: list[Unknown] = field(init=False)
+    # each experiment's segments (first sample, last sample); the segment states' unknowns by
+    # (experiment, segment, name)
     segments: list[list[tuple[int, int]]] = field(init=False)
+    position: dict[tuple[int, int, str], int] = field(init=False)
 
     def __post_init__(self):
         self.unknowns = [Unknown(name, self.start[name]) for name in self.names]
         self.segments = []
-        states = SEGMENT_STATE + ((LUGRE_STATE,) if self.fixed.get("friction_model") == 0 else ())
+        states = SEGMENT_STATE + ((LUGRE_STATE,) if self.fixed.get("friction_model") == LUGRE else ())
         for index, experiment in enumerate(self.experiments):
             for name in INITIAL_STATE:
                 signal = INITIAL_SIGNAL[name]
