@@ -226,9 +226,10 @@ class ClosedLoop:
                     # The per-step path works on Python floats and lists: indexing numpy arrays
                     # row by row and numpy scalar arithmetic cost several times the plant's step.
                     # the plant steps from a communication point of the master's clock
-                    points, step_sizes = clock.block(block_start, block_start + len(block))
+                    times = block.times.tolist()
+                    points, step_sizes = clock.block(block_start, times)
                     for t, point, step, F_d, (y_n, v_n, a_n, j_n), (dy, dv, da, dp_A, dp_B, dF) in zip(
-                            block.times.tolist(), points, step_sizes, *block.per_step()):
+                            times, points, step_sizes, *block.per_step()):
                         if latch.received:
                             status, message = "interrupted", f"interrupted by {latch.received}"
                             break
@@ -354,14 +355,16 @@ class _Clock:
         self.nanoseconds = round(delta * 1e9)
         self._next = 0.0  # the sum's next point
 
-    def block(self, start: int, stop: int) -> tuple[list[float], list[float] | repeat]:
+    def block(self, start: int, times: list[float]) -> tuple[list[float], list[float] | repeat]:
+        """The points and steps of the block of steps from ``start`` at ``times`` (t_k = k
+        delta, which the clock of multiples hands on as they are)."""
         if self.kind == "multiples":
-            return (np.arange(start, stop) * self.delta).tolist(), repeat(self.delta)
+            return times, repeat(self.delta)
         if self.kind == "nanoseconds":
-            ends = np.arange(start, stop + 1, dtype=np.int64) * self.nanoseconds / 1e9
+            ends = np.arange(start, start + len(times) + 1, dtype=np.int64) * self.nanoseconds / 1e9
             return ends[:-1].tolist(), np.diff(ends).tolist()
         points = []
-        for _ in range(start, stop + 1):
+        for _ in range(len(times) + 1):
             points.append(self._next)
             self._next += self.delta
         self._next = points.pop()  # the block's end: the next block's first point

@@ -185,7 +185,7 @@ def test_omsimulators_clock_adds_up_the_steps_and_hands_their_differences():
         total += 1e-3
     points, steps = [], []
     for start, stop in ((0, 600), (600, 1000)):
-        block_points, block_steps = clock.block(start, stop)
+        block_points, block_steps = clock.block(start, [k * 1e-3 for k in range(start, stop)])
         points += block_points
         steps += list(block_steps)
     assert points == sums[:1000]
