@@ -326,10 +326,11 @@ class Fitter:
         refused = self._refusal(base)
         if refused:
             raise FitFailed(f"the plant FMU refused the fit's point: {refused}")
-        jobs = []
+        jobs, shifted_points = [], []
         for j, unknown in enumerate(problem.unknowns):
             shifted = np.array(x, dtype=float)
             shifted[j] += FD_STEP
+            shifted_points.append(shifted)
             keys = (problem.segment_keys() if unknown.experiment is None
                     else [(unknown.experiment, unknown.segment)])
             jobs += [problem.job(shifted, i, s, (i, s, j)) for i, s in keys]
@@ -343,9 +344,7 @@ class Fitter:
         residuals = problem.scaled_residuals(x, base)
         J = np.zeros((len(residuals), len(problem.unknowns)))
         for j, rerun in columns.items():
-            shifted = np.array(x, dtype=float)
-            shifted[j] += FD_STEP
-            J[:, j] = (problem.scaled_residuals(shifted, base | rerun) - residuals) / FD_STEP
+            J[:, j] = (problem.scaled_residuals(shifted_points[j], base | rerun) - residuals) / FD_STEP
         self.iterations += 1
         if self.bar is not None:
             self.bar.set_postfix_str(f"Jacobian {self.iterations}, cost {0.5 * float(residuals @ residuals):.6g}")
