@@ -14,8 +14,8 @@ from hydrocyl.studies.identification.data import FITTED_SIGNALS, noise_levels, r
 from hydrocyl.studies.identification.fit import (FIT_RTOL, SHOOTING_SIGNALS, FitProblem, Fitter,
                                                  check_fitted)
 from hydrocyl.models.parameters import default_parameters
-from hydrocyl.studies.identification.report import (interval_text, plot_fit, summary,
-                                                    write_scenario, write_summary)
+from hydrocyl.studies.identification.report import (friction_model_name, interval_text, plot_fit,
+                                                    summary, write_scenario, write_summary)
 from hydrocyl.studies.identification.uncertainty import analyse
 from hydrocyl.studies.run import output_folder
 
@@ -170,6 +170,9 @@ def main(args) -> int:
                else "the residuals are at the noise level")
     print(f"  residuals: {verdict}: worst {worst['experiment']} {worst['signal']}, RMS "
           f"{worst['rms_over_noise']:.3g} times its noise (limit {structure['limit']:g})")
+    if not info["intervals_checked"]:
+        print(f"  note: the intervals are not checked for the {friction_model_name(fixed)} friction "
+              "model: hydrocyl identify-study finds the static model's too narrow (docs/identification.md)")
     print(f"wrote {write_summary(info, out)}, {write_scenario(info, out)}")
     if not args.no_plot:
         print("wrote " + ", ".join(str(p) for p in plot_fit(outcome, out)))

@@ -6,13 +6,15 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from hydrocyl.cli.experiment import parse_pass_speeds, speeds_text
 from hydrocyl.cli.identify import assignments, parse_names
 from hydrocyl.cli.sweep import make_executor, add_executor_options, option
 from hydrocyl.errors import UserError
 from hydrocyl.models.parameters import FRICTION_MODELS
 from hydrocyl.paths import DEFAULT_FMU
 from hydrocyl.studies.identification.coverage import run_coverage, timing, tolerance_check
-from hydrocyl.studies.identification.design import EXAMPLE_CYLINDER, PROGRAMME_DURATION
+from hydrocyl.studies.identification.design import (EXAMPLE_CYLINDER, PASS_SPEEDS,
+                                                    PROGRAMME_DURATION, STATIC_PASS_SPEEDS)
 from hydrocyl.studies.identification.fit import check_fitted
 from hydrocyl.studies.identification.report import plot_coverage
 from hydrocyl.studies.output_files import write_json
@@ -29,7 +31,7 @@ def register(subparsers) -> None:
         "cylinder (both programmes of hydrocyl experiment, DURATION each, noise seeds SEED, SEED+1, "
         "...): how often each 95 %% interval covers the truth, the parameters' and the initial "
         "states' (OUT/coverage.json, OUT/coverage.png); the same for the static friction model "
-        "(OUT/static/, STATIC_FITS fits); "
+        "(OUT/static/, STATIC_FITS fits, its passes at STATIC_PASS_SPEEDS); "
         "the solver's error at the fit's tolerance against the sensors' noise; and the full fit "
         "of 8 s programmes with one Jacobian serial and parallel side by side (OUT/timing.json).")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
@@ -42,6 +44,9 @@ def register(subparsers) -> None:
     parser.add_argument("--static-fits", type=int, default=12,
                         help="fits of the same Monte Carlo with the static friction model "
                         "(friction_model = Stribeck) in OUT/static/; 0: none (default: 12)")
+    parser.add_argument("--static-pass-speeds", default=speeds_text(STATIC_PASS_SPEEDS), metavar="V,V,...",
+                        help="the static model's passes, m/s: faster than the band where its "
+                        f"force falls with speed (default: {speeds_text(STATIC_PASS_SPEEDS)})")
     parser.add_argument("--duration", type=float, default=2.0,
                         help="each programme's duration in the Monte Carlo, s (default: 2)")
     parser.add_argument("--seed", type=int, default=1, help="the first fit's noise seed (default: 1)")
@@ -54,15 +59,16 @@ def register(subparsers) -> None:
     parser.set_defaults(func=main)
 
 
-def coverage_study(names, fixed: dict, fits: int, args, fmu: str, executor, out: Path) -> None:
+def coverage_study(names, fixed: dict, fits: int, pass_speeds, args, fmu: str, executor,
+                   out: Path) -> None:
     """One Monte Carlo: run, written to OUT/coverage.json and .png, its shares printed."""
     from tqdm import tqdm
     model = "the static friction model" if fixed.get("friction_model") == STRIBECK else "LuGre"
     print(f"identify-study: {fits} fits of {', '.join(names)} ({model}) to {args.duration:g} s "
-          f"programmes on the {executor.label}")
+          f"programmes, passes at {speeds_text(pass_speeds)} m/s, on the {executor.label}")
     with tqdm(total=fits, desc="coverage", unit="fit", disable=None) as bar:
         coverage = run_coverage(names, fixed, fits, args.seed, args.duration, fmu, executor,
-                                args.max_evaluations, bar)
+                                args.max_evaluations, bar, pass_speeds)
     write_json(coverage, out / "coverage.json")
     plot_coverage(coverage, out / "coverage.png")
     print(f"{coverage['converged']} of {fits} fits converged, {coverage['structure_flagged']} "
@@ -76,6 +82,10 @@ def coverage_study(names, fixed: dict, fits: int, args, fmu: str, executor, out:
             print(f"  {kind} {name}: the interval covers the truth in {share:.0%} of the fits; "
                   f"(estimate - truth) / half-width: mean {error['mean']:+.2f}, sd {error['sd']:.2f} "
                   "(a true 95 % interval's: 0, 0.51)")
+    unflagged = coverage["fits"] - coverage["structure_flagged"]
+    if unflagged:
+        print(f"the {unflagged} unflagged fits' largest relative error: " + ", ".join(
+            f"{name} {error:.2g}" for name, error in coverage["unflagged_largest_relative_error"].items()))
     print(f"wrote {out / 'coverage.json'}, {out / 'coverage.png'}")
 
 
@@ -96,16 +106,18 @@ def main(args) -> int:
                         "with --set friction_model give --static-fits 0")
     if not Path(args.fmu).exists():
         raise UserError(f"no FMU at {args.fmu} (build it with 'hydrocyl build-fmu')")
+    static_speeds = parse_pass_speeds("--static-pass-speeds", args.static_pass_speeds,
+                                      EXAMPLE_CYLINDER | fixed, args.duration)
     out = output_folder(args.out)
-    studies = [(out, fixed, args.fits)]
+    studies = [(out, fixed, args.fits, PASS_SPEEDS)]
     if args.static_fits:
         studies.append((output_folder(out / "static"), fixed | {"friction_model": STRIBECK},
-                        args.static_fits))
+                        args.static_fits, static_speeds))
     fmu = str(Path(args.fmu).resolve())
     executor = make_executor(args)
     try:
-        for folder, settings, fits in studies:
-            coverage_study(names, settings, fits, args, fmu, executor, folder)
+        for folder, settings, fits, pass_speeds in studies:
+            coverage_study(names, settings, fits, pass_speeds, args, fmu, executor, folder)
         if args.no_timing:
             return 0
         tolerance = tolerance_check(names, fixed, args.seed, PROGRAMME_DURATION, fmu)

@@ -95,6 +95,25 @@ def test_experiment_refuses_a_bad_setting(tmp_path, capsys):
     refused(tmp_path, capsys, ["experiment", "--duration", "0"], "--duration 0.0 is outside its range")
 
 
+@pytest.mark.parametrize("speeds, expected", [
+    ("0.01,fast", "--pass-speeds: 'fast' is not a number"),
+    ("0.01,-0.02", "--pass-speeds: -0.02 must be a speed above 0 m/s"),
+    ("inf", "--pass-speeds: inf must be a speed above 0 m/s"),
+    (",".join(["0.01"] * 11), "--pass-speeds: 11 speeds; at most 10"),
+    # 0.4 m/s over the nominal valve speed K_v sqrt(p_0/2)/A_A = 0.323 m/s: U_ff 1.24 > U_max
+    ("0.4", "needs a valve signal of 1.24, above U_max = 1"),
+    # one speed: legs of (8 - 3 * 0.2) / 2 = 3.7 s, 0.3 m/s of them 1.11 m beyond the 0.5 m stroke
+    ("0.3", "a leg of 3.7 s at 0.3 m/s goes 1.11 m from y_start = 0.25 m, beyond the stroke H = 0.5 m"),
+])
+def test_experiment_refuses_bad_pass_speeds(tmp_path, capsys, speeds, expected):
+    refused(tmp_path, capsys, ["experiment", "--pass-speeds", speeds], expected)
+
+
+def test_identify_study_refuses_bad_static_pass_speeds(tmp_path, capsys):
+    refused(tmp_path, capsys, ["identify-study", "--static-pass-speeds", "0.01,0"],
+            "--static-pass-speeds: 0 must be a speed above 0 m/s")
+
+
 def test_identify_study_refuses_a_second_friction_model(tmp_path, capsys):
     refused(tmp_path, capsys, ["identify-study", "--set", "friction_model=1"],
             "--static-fits: the static model's Monte Carlo sets friction_model itself")

@@ -15,16 +15,16 @@ from hydrocyl import cli
 from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.models.parameters import default_parameters
 from hydrocyl.studies.identification.data import noise_level
-from hydrocyl.studies.identification.design import EXAMPLE_CYLINDER
+from hydrocyl.studies.identification.design import EXAMPLE_CYLINDER, PASS_SPEEDS, STATIC_PASS_SPEEDS
 from support import fmu_path
 
 SEVEN = ("m", "E_oil", "K_v", "F_C", "F_S", "F_v", "v_s")
 DURATION = "2"  # s per programme: a reduced case of the documented 8 s
 
 
-def experiment(tmp_path, *settings: str, duration: str = DURATION):
+def experiment(tmp_path, *settings: str, duration: str = DURATION, extra: tuple[str, ...] = ()):
     out = tmp_path / "data"
-    argv = ["experiment", "--out", str(out), "--duration", duration, "--fmu", str(fmu_path())]
+    argv = ["experiment", "--out", str(out), "--duration", duration, "--fmu", str(fmu_path()), *extra]
     for setting in settings:
         argv += ["--set", setting]
     assert cli.main(argv) == 0
@@ -69,6 +69,20 @@ def test_lugre_seven_parameters_from_position_and_pressures(tmp_path):
     assert sorted(p.name for p in (tmp_path / "fit").glob("*.png")) == ["dynamic_fit.png", "passes_fit.png"]
 
 
+@pytest.mark.parametrize("seed", [1, 11])
+def test_the_static_model_from_passes_faster_than_its_falling_band(tmp_path, capsys, seed):
+    # the static Monte Carlo's case (2 s programmes, STATIC_PASS_SPEEDS): a fit ends near the
+    # truth, or in another minimum that the structure check flags (which of the two can turn on
+    # the data's last bits: the cost is rough); its intervals are marked unchecked
+    speeds = ",".join(f"{v:g}" for v in STATIC_PASS_SPEEDS)
+    recordings = experiment(tmp_path, "friction_model=1", extra=("--seed", str(seed), "--pass-speeds", speeds))
+    info = identify(tmp_path, recordings, SEVEN, "--set", "friction_model=1", "--workers", "2", "--no-plot")
+    assert info["converged"] and not info["intervals_checked"]
+    assert "the intervals are not checked for the Stribeck friction model" in capsys.readouterr().out
+    errors = {name: abs(info["parameters"][name]["value"] / EXAMPLE_CYLINDER[name] - 1) for name in SEVEN}
+    assert info["structure"]["flagged"] or max(errors.values()) < 1e-3, errors
+
+
 def _check_schema(info: dict, names, recordings) -> None:
     units = {"m": "kg", "E_oil": "Pa", "K_v": "m3/(s.Pa0.5)", "F_C": "N", "F_S": "N", "F_v": "N.s/m",
              "v_s": "m/s"}
@@ -85,6 +99,7 @@ def _check_schema(info: dict, names, recordings) -> None:
         assert set(states) == {"y_start", "p_A_start", "p_B_start"}
         assert abs(states["y_start"]["value"] - default_parameters()["y_start"]) < 1e-5
     assert isinstance(info["fmu_runs"], int) and info["fmu_runs"] > 0 and info["time_s"] > 0
+    assert info["intervals_checked"] is True  # LuGre's, by the Monte Carlo
     assert [e["name"] for e in info["experiments"]] == [path.stem for path in recordings]
 
 
@@ -136,9 +151,15 @@ def test_the_coverage_study_counts_what_its_fits_cover(tmp_path):
     low, high = coverage["expected_range"]
     assert low < 0.95 < high == 1.0
     assert (out / "coverage.png").stat().st_size > 0
-    # the same Monte Carlo on the static friction model, in its own folder
+    unflagged = [row for row in coverage["rows"] if not row["structure_flagged"]]
+    for name, truth in coverage["truth"].items():
+        errors = [abs(row["parameters"][name]["value"] / truth - 1) for row in unflagged]
+        assert coverage["unflagged_largest_relative_error"][name] == (max(errors) if errors else None)
+    # the same Monte Carlo on the static friction model, in its own folder, its passes faster
+    # than the band where the static law falls
     static = json.loads((out / "static" / "coverage.json").read_text())
     assert static["fixed"] == {"friction_model": 1.0} and coverage["fixed"] == {}
+    assert coverage["pass_speeds"] == list(PASS_SPEEDS) and static["pass_speeds"] == list(STATIC_PASS_SPEEDS)
     assert [row["seed"] for row in static["rows"]] == [1]
     assert set(static["initial_state_coverage"]) == set(truths[1][3])
     assert (out / "static" / "coverage.png").stat().st_size > 0

@@ -21,8 +21,8 @@ import numpy as np
 from hydrocyl.cosim.plant import run_cosimulation
 from hydrocyl.models.parameters import default_parameters
 from hydrocyl.studies.identification.data import Experiment, noise_levels
-from hydrocyl.studies.identification.design import (EXAMPLE_CYLINDER, RECORDED, SAMPLING_STEP,
-                                                    SensorLevels, programmes, record)
+from hydrocyl.studies.identification.design import (EXAMPLE_CYLINDER, PASS_SPEEDS, RECORDED,
+                                                    SAMPLING_STEP, SensorLevels, programmes, record)
 from hydrocyl.studies.identification.fit import FIT_RTOL, INITIAL_STATE, FitProblem, Fitter
 from hydrocyl.studies.identification.uncertainty import analyse
 from hydrocyl.studies.sweep.executors import LostRun, SerialExecutor
@@ -39,14 +39,17 @@ class CoverageJob:
     duration: float
     fmu: str
     max_evaluations: int
+    pass_speeds: tuple[float, ...] = PASS_SPEEDS
 
 
-def synthetic_experiments(names, fixed: dict, seed: int, duration: float, fmu: str) -> list[Experiment]:
-    """Both programmes recorded on the example cylinder's values of ``names`` (``fixed``, then
-    the defaults for the others), the noise seeded with ``seed``, data-sheet sensors."""
+def synthetic_experiments(names, fixed: dict, seed: int, duration: float, fmu: str,
+                          pass_speeds: tuple[float, ...] = PASS_SPEEDS) -> list[Experiment]:
+    """Both programmes (the passes at ``pass_speeds``, m/s) recorded on the example cylinder's
+    values of ``names`` (``fixed``, then the defaults for the others), the noise seeded with
+    ``seed``, data-sheet sensors."""
     truth = fixed | {name: EXAMPLE_CYLINDER[name] for name in names}
     experiments = []
-    for index, programme in enumerate(programmes(duration)):
+    for index, programme in enumerate(programmes(duration, pass_speeds)):
         recorded = record(programme, truth, SensorLevels.data_sheet(), seed, index, fmu, FIT_RTOL)
         experiments.append(Experiment(programme.name, Path(f"{programme.name}.csv"), SAMPLING_STEP,
                                       recorded["U"], recorded["F_d"],
@@ -70,7 +73,8 @@ def initial_truth(recordings, fixed: dict) -> dict[str, float]:
 def coverage_fit(job: CoverageJob) -> dict:
     """One fit of the Monte Carlo: its estimates, intervals, whether each covers the truth (the
     named parameters', and each recording's initial state's)."""
-    experiments = synthetic_experiments(job.names, job.fixed, job.seed, job.duration, job.fmu)
+    experiments = synthetic_experiments(job.names, job.fixed, job.seed, job.duration, job.fmu,
+                                        job.pass_speeds)
     fitter = Fitter(problem_of(experiments, job.names, job.fixed, job.fmu), SerialExecutor())
     outcome = fitter.fit(job.max_evaluations)
     analysis = analyse(outcome)
@@ -119,8 +123,8 @@ def scatter(coverage: dict, kind: str = "parameters") -> dict:
 
 
 def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu: str, executor,
-                 max_evaluations: int, bar=None) -> dict:
-    jobs = [CoverageJob(tuple(names), fixed, seed + i, duration, fmu, max_evaluations)
+                 max_evaluations: int, bar=None, pass_speeds: tuple[float, ...] = PASS_SPEEDS) -> dict:
+    jobs = [CoverageJob(tuple(names), fixed, seed + i, duration, fmu, max_evaluations, tuple(pass_speeds))
             for i in range(fits)]
     rows = []
     for _, row in executor.run(jobs, coverage_fit):
@@ -136,6 +140,7 @@ def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu:
 
     initial = initial_truth([programme.name for programme in programmes(duration)], fixed)
     result = {"fits": fits, "parameters": list(names), "fixed": fixed, "duration": duration, "seed": seed,
+              "pass_speeds": list(pass_speeds),
               "truth": {name: EXAMPLE_CYLINDER[name] for name in names},
               "coverage": {name: share("parameters", name) for name in names},
               "initial_state_truth": initial,
@@ -143,8 +148,14 @@ def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu:
               "expected_range": list(binomial_range(fits)),
               "converged": sum(r["converged"] for r in rows),
               "structure_flagged": sum(r["structure_flagged"] for r in rows), "rows": rows}
+    unflagged = [r for r in rows if not r["structure_flagged"]]
     return result | {"normalised_error": scatter(result),
-                     "initial_state_normalised_error": scatter(result, "initial_states")}
+                     "initial_state_normalised_error": scatter(result, "initial_states"),
+                     # how far the fits the structure check lets through end from the truth
+                     "unflagged_largest_relative_error": {
+                         name: max((abs(r["parameters"][name]["value"] / truth - 1) for r in unflagged),
+                                   default=None)
+                         for name, truth in result["truth"].items()}}
 
 
 def tolerance_check(names, fixed: dict, seed: int, duration: float, fmu: str) -> dict:

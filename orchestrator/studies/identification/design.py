@@ -8,9 +8,11 @@ piston inside the stroke. U_ff holds the reference's velocity over the nominal v
 (plant.toml's K_v sqrt(p_0 / 2) / A_A: the data sheet's, not the recorded cylinder's), so that
 the passes run at their speeds, not behind them. Two programmes of PROGRAMME_DURATION each:
 
-- ``passes``: slow constant-velocity passes both ways at PASS_SPEEDS (below and above the
-  Stribeck velocity) with rests between them: the Stribeck curve F_C, F_S, v_s, and F_v;
-  every pass starts from rest (breakaway) and ends in a reversal.
+- ``passes``: constant-velocity passes both ways with rests between them, by default slow
+  ones at PASS_SPEEDS (below and above the Stribeck velocity): the Stribeck curve F_C, F_S,
+  v_s, and F_v; every pass starts from rest (breakaway) and ends in a reversal. A static
+  friction law whose force falls with speed makes slow passes stick and slip;
+  STATIC_PASS_SPEEDS are faster than that band (falling_friction_speed).
 - ``dynamic``: small motions around one position (reversals, the bristles' presliding), then
   reference steps and a valve-signal chirp through the hydraulic resonance: the mass, the oil
   stiffness and the valve gain.
@@ -38,6 +40,9 @@ SAMPLING_STEP = 1e-3  # s: the project's control rate
 K_P = 20.0  # 1/m: the local controller's gain; its loop crosses over near 6 rad/s, below the
 # hydraulic resonance (about 55 rad/s at the defaults) and its damping's limit 2 zeta omega_n
 PASS_SPEEDS = (0.005, 0.01, 0.02, 0.04, 0.08)  # m/s
+# Passes for the static friction model: all faster than the example cylinder's falling band
+# (53 mm/s, falling_friction_speed), the fastest a third of the nominal valve speed (U_ff 0.74).
+STATIC_PASS_SPEEDS = (0.06, 0.08, 0.12, 0.16, 0.24)  # m/s
 REST_SHARE = 1 / 40  # of the duration: the rest between two passes (0.2 s in 8 s)
 RECORDED = ("y", "p_A", "p_B")
 
@@ -53,11 +58,12 @@ class Programme:
     name: str
     description: str
     duration: float
+    pass_speeds: tuple[float, ...] = PASS_SPEEDS  # m/s, the passes' (the other programme has none)
 
     def reference(self, t: np.ndarray, y0: float) -> tuple[np.ndarray, np.ndarray]:
         """(y_ref, U_ff) at times ``t`` for a piston starting at ``y0``."""
         if self.name == "passes":
-            offset, velocity = _passes(t, self.duration)
+            offset, velocity = _passes(t, self.duration, self.pass_speeds)
             return y0 + offset, velocity / nominal_valve_speed()
         return y0 + _small_motions_and_steps(t, self.duration), _chirp(t, self.duration)
 
@@ -68,14 +74,27 @@ def nominal_valve_speed() -> float:
     return nominal["K_v"] * math.sqrt(nominal["p_0"] / 2) / nominal["A_A"]
 
 
-def _passes(t: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray]:
-    """Out and back at each speed of PASS_SPEEDS, a rest after each leg: the legs share the
-    time that the rests leave. The offset from the start and its velocity."""
-    legs, rest = 2 * len(PASS_SPEEDS), REST_SHARE * duration
-    leg = (duration - rest * (legs + 1)) / legs
+def falling_friction_speed(parameters: dict[str, float]) -> float:
+    """The speed (m/s) below which the static Stribeck law's force falls as the speed rises,
+    v_s ln(F_S / (v_s F_v)) (0 if it never falls): sliding there is unstable, the piston sticks
+    and slips."""
+    F_S, F_v, v_s = parameters["F_S"], parameters["F_v"], parameters["v_s"]
+    return v_s * math.log(F_S / (v_s * F_v)) if F_S > v_s * F_v else 0.0
+
+
+def pass_leg(duration: float, pass_speeds) -> float:
+    """Each leg's time (s): the legs share what the rests leave of the duration."""
+    legs = 2 * len(pass_speeds)
+    return (duration - REST_SHARE * duration * (legs + 1)) / legs
+
+
+def _passes(t: np.ndarray, duration: float, pass_speeds) -> tuple[np.ndarray, np.ndarray]:
+    """Out and back at each of ``pass_speeds``, a rest after each leg. The offset from the
+    start and its velocity."""
+    rest, leg = REST_SHARE * duration, pass_leg(duration, pass_speeds)
     offset, velocity = np.zeros_like(t), np.zeros_like(t)
     start = rest
-    for speed in PASS_SPEEDS:
+    for speed in pass_speeds:
         for direction in (1.0, -1.0):
             local = np.clip(t - start, 0.0, leg)
             offset += direction * speed * local
@@ -107,9 +126,11 @@ def _chirp(t: np.ndarray, duration: float) -> np.ndarray:
     return np.where(t >= start, 0.15 * np.sin(phase), 0.0)
 
 
-def programmes(duration: float = PROGRAMME_DURATION) -> tuple[Programme, ...]:
-    return (Programme("passes", "slow constant-velocity passes both ways at "
-                      + ", ".join(f"{v * 1e3:g}" for v in PASS_SPEEDS) + " mm/s, rests between", duration),
+def programmes(duration: float = PROGRAMME_DURATION,
+               pass_speeds: tuple[float, ...] = PASS_SPEEDS) -> tuple[Programme, ...]:
+    return (Programme("passes", "constant-velocity passes both ways at "
+                      + ", ".join(f"{v * 1e3:g}" for v in pass_speeds) + " mm/s, rests between",
+                      duration, tuple(pass_speeds)),
             Programme("dynamic", "small motions (0.5 mm, 1 Hz), reference steps of 30 and 10 mm, "
                       "a valve chirp 2-20 Hz", duration))
 
@@ -173,14 +194,15 @@ def _write_table(path: Path, comment: str, columns: dict[str, tuple[str, np.ndar
 
 
 def write_experiments(out: Path, parameters: dict[str, float], sensors: SensorLevels, seed: int,
-                      duration: float, fmu: str, tolerance: float) -> list[Path]:
+                      duration: float, fmu: str, tolerance: float,
+                      pass_speeds: tuple[float, ...] = PASS_SPEEDS) -> list[Path]:
     """The programmes (``out/programmes/<name>.csv``), their recordings on the plant of
     ``parameters`` (``out/<name>.csv``) and what made them (``out/experiment.json``); returns
     the recordings' paths."""
     (out / "programmes").mkdir(exist_ok=True)
     unit = units()
     recordings = []
-    for index, programme in enumerate(programmes(duration)):
+    for index, programme in enumerate(programmes(duration, pass_speeds)):
         recorded = record(programme, parameters, sensors, seed, index, fmu, tolerance)
         y_ref, U_ff = programme.reference(recorded["time"], (default_parameters() | parameters)["y_start"])
         _write_table(out / "programmes" / f"{programme.name}.csv",
@@ -195,7 +217,8 @@ def write_experiments(out: Path, parameters: dict[str, float], sensors: SensorLe
         recordings.append(path)
     write_json({"plant": default_parameters() | parameters, "sensors": asdict(sensors), "seed": seed,
                 "sampling_step": SAMPLING_STEP, "K_P": K_P, "tolerance": tolerance,
+                "pass_speeds": list(pass_speeds),
                 "programmes": {p.name: {"description": p.description, "duration": p.duration}
-                               for p in programmes(duration)},
+                               for p in programmes(duration, pass_speeds)},
                 "recordings": [path.name for path in recordings]}, out / "experiment.json")
     return recordings

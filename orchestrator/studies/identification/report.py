@@ -11,7 +11,10 @@ identified.json::
      "structure": {"flagged", "limit", "worst": {"experiment", "signal", "rms_over_noise"}},
      "fmu_runs", "time_s", "evaluations", "jacobians", "converged", "message",
      "experiments": [{"name", "file", "rows", "step", "signals"}], "fixed", "hold", "tolerance",
-     "executor"}
+     "executor", "intervals_checked"}
+
+``intervals_checked`` says whether hydrocyl identify-study's Monte Carlo found the 95 % intervals
+honest for the fit's friction model (INTERVALS_CHECKED).
 """
 from __future__ import annotations
 
@@ -25,7 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hydrocyl.control.rough_model import ROUGH_MODEL_PARAMETERS  # noqa: E402
-from hydrocyl.models.parameters import units  # noqa: E402
+from hydrocyl.models.parameters import FRICTION_MODELS, default_parameters, units  # noqa: E402
 from hydrocyl.studies.identification.coverage import normalised_errors  # noqa: E402
 from hydrocyl.studies.identification.fit import FitOutcome  # noqa: E402
 from hydrocyl.studies.identification.uncertainty import CORRELATION_LIMIT  # noqa: E402
@@ -36,6 +39,13 @@ SCENARIO_NAME = "identified.toml"
 # The scenario the identified plant is run in (its trajectory, controller and disturbance).
 SCENARIO_BASE = "fig1"
 SCALES = {"p_A": (1e-5, "bar"), "p_B": (1e-5, "bar"), "y": (1e3, "mm")}
+# The friction models whose intervals the Monte Carlo of hydrocyl identify-study found to cover
+# the truth about 95 % of the time (the static model's: too narrow, docs/identification.md).
+INTERVALS_CHECKED = ("LuGre",)
+
+
+def friction_model_name(fixed: dict) -> str:
+    return FRICTION_MODELS[int(fixed.get("friction_model", default_parameters()["friction_model"]))]
 
 
 def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict) -> dict:
@@ -62,7 +72,8 @@ def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict) -> 
             "experiments": [{"name": e.name, "file": str(e.path), "rows": e.rows, "step": e.step,
                              "signals": list(e.measured)} for e in problem.experiments],
             "fixed": fixed, "hold": problem.hold, "tolerance": problem.tolerance,
-            "executor": executor} | ({"shooting": {"segment_s": problem.shooting,
+            "executor": executor,
+            "intervals_checked": friction_model_name(fixed) in INTERVALS_CHECKED} | ({"shooting": {"segment_s": problem.shooting,
                                                     "segment_states": segments}}
                                       if problem.shooting is not None else {})
 
