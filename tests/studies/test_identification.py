@@ -73,7 +73,7 @@ def test_lugre_seven_parameters_from_position_and_pressures(tmp_path):
 def test_the_static_model_from_passes_faster_than_its_falling_band(tmp_path, capsys, seed):
     # the static Monte Carlo's case (2 s programmes, STATIC_PASS_SPEEDS): a fit ends near the
     # truth, or in another minimum that the structure check flags (which of the two can turn on
-    # the data's last bits: the cost is rough); its intervals are marked unchecked
+    # as little as the recordings' order: the cost is rough); its intervals are marked unchecked
     speeds = ",".join(f"{v:g}" for v in STATIC_PASS_SPEEDS)
     recordings = experiment(tmp_path, "friction_model=1", extra=("--seed", str(seed), "--pass-speeds", speeds))
     info = identify(tmp_path, recordings, SEVEN, "--set", "friction_model=1", "--workers", "2", "--no-plot")
