@@ -172,6 +172,8 @@ RANGES: dict[str, Range] = {
     "--fits": Range(1, 10_000, "1", integer=True),
     "--shooting": Range(1e-6, 3600.0, "s", "a multiple-shooting segment (at least one sampling step "
                         "of the recordings, checked with them)"),
+    "--bootstrap": Range(0, 1000, "refits", "0 (none), or 3 refits or more (checked with --shooting)",
+                         integer=True),
 }
 
 

@@ -16,6 +16,7 @@ from hydrocyl.studies.identification.fit import (FIT_RTOL, SHOOTING_SIGNALS, Fit
 from hydrocyl.models.parameters import default_parameters
 from hydrocyl.studies.identification.report import (friction_model_name, interval_text, plot_fit,
                                                     summary, write_scenario, write_summary)
+from hydrocyl.studies.identification.bootstrap import bootstrap, check_bootstrap, with_bootstrap
 from hydrocyl.studies.identification.uncertainty import analyse
 from hydrocyl.studies.run import output_folder
 
@@ -55,6 +56,10 @@ def register(subparsers) -> None:
                         "default: off, one simulation per recording)")
     parser.add_argument("--max-evaluations", type=int, default=60,
                         help="the most residual evaluations of the fit (default: 60)")
+    parser.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                        help="the intervals from N refits to data resampled from the fit (a "
+                        "parametric bootstrap), not from the Jacobian; for the static friction "
+                        "model, whose Jacobian intervals are too narrow (default: 0, none)")
     parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"the plant FMU (default: {DEFAULT_FMU})")
     parser.add_argument("--no-plot", action="store_true", help="write no plots")
     add_executor_options(parser)
@@ -104,6 +109,8 @@ def parse(args) -> tuple[list[str], dict, dict, dict]:
     option("--max-evaluations", args.max_evaluations)
     if args.shooting is not None:
         option("--shooting", args.shooting)
+    option("--bootstrap", args.bootstrap)
+    check_bootstrap("--bootstrap", args.bootstrap, args.shooting)
     return names, start, fixed, noise
 
 
@@ -149,14 +156,23 @@ def main(args) -> int:
     bar = tqdm(desc="identify", unit="FMU run", disable=None)
     try:
         outcome = Fitter(problem, executor, bar).fit(args.max_evaluations)
+        bar.close()
+        analysis = analyse(outcome)
+        if args.bootstrap:
+            with tqdm(total=args.bootstrap, desc="bootstrap", unit="refit", disable=None) as refits:
+                analysis = with_bootstrap(analysis, bootstrap(outcome, args.bootstrap, args.max_evaluations,
+                                                              executor, refits))
     finally:
         bar.close()
         executor.close()
-    analysis = analyse(outcome)
     info = summary(outcome, analysis, executor.label, fixed)
     print(f"{'converged' if outcome.converged else 'NOT converged'}: {outcome.message} "
           f"({outcome.evaluations} evaluations, {outcome.jacobians} Jacobians, {outcome.fmu_runs} "
           f"FMU runs, {outcome.seconds:.1f} s)")
+    intervals = info["intervals"]
+    if intervals["method"] == "bootstrap":
+        print(f"  the intervals from a bootstrap of {intervals['refits']} refits"
+              + (f" ({len(intervals['failed'])} failed: {intervals['failed'][0]})" if intervals["failed"] else ""))
     for name, entry in info["parameters"].items():
         low, high = entry["ci95"]
         print(f"  {name} = {entry['value']:.6g} {entry['unit']}   95 %: "
@@ -171,8 +187,9 @@ def main(args) -> int:
     print(f"  residuals: {verdict}: worst {worst['experiment']} {worst['signal']}, RMS "
           f"{worst['rms_over_noise']:.3g} times its noise (limit {structure['limit']:g})")
     if not info["intervals_checked"]:
-        print(f"  note: the intervals are not checked for the {friction_model_name(fixed)} friction "
-              "model: hydrocyl identify-study finds the static model's too narrow (docs/identification.md)")
+        print(f"  note: the intervals ({intervals['method']}) are not checked for the "
+              f"{friction_model_name(fixed)} friction model by hydrocyl identify-study's Monte Carlo "
+              "(docs/identification.md)")
     print(f"wrote {write_summary(info, out)}, {write_scenario(info, out)}")
     if not args.no_plot:
         print("wrote " + ", ".join(str(p) for p in plot_fit(outcome, out)))

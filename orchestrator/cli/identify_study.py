@@ -10,8 +10,10 @@ from hydrocyl.cli.experiment import parse_pass_speeds, speeds_text
 from hydrocyl.cli.identify import assignments, parse_names
 from hydrocyl.cli.sweep import make_executor, add_executor_options, option
 from hydrocyl.errors import UserError
+from hydrocyl.models import ranges
 from hydrocyl.models.parameters import FRICTION_MODELS
 from hydrocyl.paths import DEFAULT_FMU
+from hydrocyl.studies.identification.bootstrap import check_bootstrap
 from hydrocyl.studies.identification.coverage import run_coverage, timing, tolerance_check
 from hydrocyl.studies.identification.design import (EXAMPLE_CYLINDER, PASS_SPEEDS,
                                                     PROGRAMME_DURATION, STATIC_PASS_SPEEDS)
@@ -21,6 +23,7 @@ from hydrocyl.studies.output_files import write_json
 from hydrocyl.studies.run import output_folder
 
 SEVEN = ",".join(EXAMPLE_CYLINDER)
+STATIC_BOOTSTRAP = 8  # refits: each fit of the static Monte Carlo takes 1 + 8 fits
 STRIBECK = float({name: value for value, name in FRICTION_MODELS.items()}["Stribeck"])  # the static model
 
 
@@ -31,7 +34,8 @@ def register(subparsers) -> None:
         "cylinder (both programmes of hydrocyl experiment, DURATION each, noise seeds SEED, SEED+1, "
         "...): how often each 95 %% interval covers the truth, the parameters' and the initial "
         "states' (OUT/coverage.json, OUT/coverage.png); the same for the static friction model "
-        "(OUT/static/, STATIC_FITS fits, its passes at STATIC_PASS_SPEEDS); "
+        "(OUT/static/, STATIC_FITS fits, its passes at STATIC_PASS_SPEEDS, its intervals from a "
+        "bootstrap of STATIC_BOOTSTRAP refits); "
         "the solver's error at the fit's tolerance against the sensors' noise; and the full fit "
         "of 8 s programmes with one Jacobian serial and parallel side by side (OUT/timing.json).")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
@@ -47,6 +51,9 @@ def register(subparsers) -> None:
     parser.add_argument("--static-pass-speeds", default=speeds_text(STATIC_PASS_SPEEDS), metavar="V,V,...",
                         help="the static model's passes, m/s: faster than the band where its "
                         f"force falls with speed (default: {speeds_text(STATIC_PASS_SPEEDS)})")
+    parser.add_argument("--static-bootstrap", type=int, default=STATIC_BOOTSTRAP, metavar="N",
+                        help="the static model's intervals from a bootstrap of N refits (hydrocyl "
+                        f"identify --bootstrap); 0: the Jacobian's (default: {STATIC_BOOTSTRAP})")
     parser.add_argument("--duration", type=float, default=2.0,
                         help="each programme's duration in the Monte Carlo, s (default: 2)")
     parser.add_argument("--seed", type=int, default=1, help="the first fit's noise seed (default: 1)")
@@ -59,34 +66,42 @@ def register(subparsers) -> None:
     parser.set_defaults(func=main)
 
 
-def coverage_study(names, fixed: dict, fits: int, pass_speeds, args, fmu: str, executor,
-                   out: Path) -> None:
+def coverage_study(names, fixed: dict, fits: int, pass_speeds, refits: int, args, fmu: str,
+                   executor, out: Path) -> None:
     """One Monte Carlo: run, written to OUT/coverage.json and .png, its shares printed."""
     from tqdm import tqdm
     model = "the static friction model" if fixed.get("friction_model") == STRIBECK else "LuGre"
     print(f"identify-study: {fits} fits of {', '.join(names)} ({model}) to {args.duration:g} s "
-          f"programmes, passes at {speeds_text(pass_speeds)} m/s, on the {executor.label}")
+          f"programmes, passes at {speeds_text(pass_speeds)} m/s, intervals from "
+          + (f"a bootstrap of {refits} refits" if refits else "the Jacobian") + f", on the {executor.label}")
     with tqdm(total=fits, desc="coverage", unit="fit", disable=None) as bar:
         coverage = run_coverage(names, fixed, fits, args.seed, args.duration, fmu, executor,
-                                args.max_evaluations, bar, pass_speeds)
+                                args.max_evaluations, bar, pass_speeds, refits)
     write_json(coverage, out / "coverage.json")
     plot_coverage(coverage, out / "coverage.png")
-    print(f"{coverage['converged']} of {fits} fits converged, {coverage['structure_flagged']} "
-          f"flagged; a true 95 % interval covers in {coverage['expected_range'][0]:.0%}-"
-          f"{coverage['expected_range'][1]:.0%} of {fits} fits about 95 % of the time")
-    for kind, shares, errors in (("parameter", coverage["coverage"], coverage["normalised_error"]),
-                                 ("initial state", coverage["initial_state_coverage"],
-                                  coverage["initial_state_normalised_error"])):
+    print(f"{coverage['converged']} of {fits} fits converged, {coverage['structure_flagged']} flagged")
+    print_shares(coverage, "the fits")
+    unflagged = coverage["unflagged"]
+    if unflagged["fits"] and coverage["structure_flagged"]:
+        print_shares(unflagged, f"the {unflagged['fits']} unflagged fits")
+    if unflagged["fits"]:
+        print(f"the {unflagged['fits']} unflagged fits' largest relative error: " + ", ".join(
+            f"{name} {error:.2g}" for name, error in unflagged["largest_relative_error"].items()))
+    print(f"wrote {out / 'coverage.json'}, {out / 'coverage.png'}")
+
+
+def print_shares(counted: dict, which: str) -> None:
+    low, high = counted["expected_range"]
+    print(f"{which}: a true 95 % interval covers the truth in {low:.0%}-{high:.0%} of {counted['fits']} "
+          "fits about 95 % of the time")
+    for kind, shares, errors in (("parameter", counted["coverage"], counted["normalised_error"]),
+                                 ("initial state", counted["initial_state_coverage"],
+                                  counted["initial_state_normalised_error"])):
         for name, share in shares.items():
             error = errors[name]
-            print(f"  {kind} {name}: the interval covers the truth in {share:.0%} of the fits; "
+            print(f"  {kind} {name}: the interval covers the truth in {share:.0%} of {which}; "
                   f"(estimate - truth) / half-width: mean {error['mean']:+.2f}, sd {error['sd']:.2f} "
                   "(a true 95 % interval's: 0, 0.51)")
-    unflagged = coverage["fits"] - coverage["structure_flagged"]
-    if unflagged:
-        print(f"the {unflagged} unflagged fits' largest relative error: " + ", ".join(
-            f"{name} {error:.2g}" for name, error in coverage["unflagged_largest_relative_error"].items()))
-    print(f"wrote {out / 'coverage.json'}, {out / 'coverage.png'}")
 
 
 def main(args) -> int:
@@ -99,6 +114,10 @@ def main(args) -> int:
                         f"(the study fits some of {SEVEN})")
     for name in ("--fits", "--duration", "--seed", "--max-evaluations"):
         option(name, getattr(args, name[2:].replace("-", "_")))
+    wrong = ranges.problem("--bootstrap", args.static_bootstrap)
+    if wrong:
+        raise UserError(f"--static-bootstrap {wrong}")
+    check_bootstrap("--static-bootstrap", args.static_bootstrap)
     if args.static_fits < 0:
         raise UserError(f"--static-fits {args.static_fits}: must be 0 or more")
     if args.static_fits and "friction_model" in fixed:
@@ -109,15 +128,15 @@ def main(args) -> int:
     static_speeds = parse_pass_speeds("--static-pass-speeds", args.static_pass_speeds,
                                       EXAMPLE_CYLINDER | fixed, args.duration)
     out = output_folder(args.out)
-    studies = [(out, fixed, args.fits, PASS_SPEEDS)]
+    studies = [(out, fixed, args.fits, PASS_SPEEDS, 0)]
     if args.static_fits:
         studies.append((output_folder(out / "static"), fixed | {"friction_model": STRIBECK},
-                        args.static_fits, static_speeds))
+                        args.static_fits, static_speeds, args.static_bootstrap))
     fmu = str(Path(args.fmu).resolve())
     executor = make_executor(args)
     try:
-        for folder, settings, fits, pass_speeds in studies:
-            coverage_study(names, settings, fits, pass_speeds, args, fmu, executor, folder)
+        for folder, settings, fits, pass_speeds, refits in studies:
+            coverage_study(names, settings, fits, pass_speeds, refits, args, fmu, executor, folder)
         if args.no_timing:
             return 0
         tolerance = tolerance_check(names, fixed, args.seed, PROGRAMME_DURATION, fmu)

@@ -109,6 +109,16 @@ def test_experiment_refuses_bad_pass_speeds(tmp_path, capsys, speeds, expected):
     refused(tmp_path, capsys, ["experiment", "--pass-speeds", speeds], expected)
 
 
+def test_bad_numbers_of_bootstrap_refits(tmp_path, capsys):
+    path = recording(tmp_path, HEADER + "".join(rows()))
+    fit = ["identify", str(path), "--parameters", "F_C"]
+    refused(tmp_path, capsys, fit + ["--bootstrap", "2"], "--bootstrap 2: give 3 refits or more (0: none)")
+    refused(tmp_path, capsys, fit + ["--bootstrap", "-1"], "--bootstrap -1 is outside its range [0, 1000]")
+    refused(tmp_path, capsys, fit + ["--bootstrap", "5", "--shooting", "0.01"], "--bootstrap: not with --shooting")
+    refused(tmp_path, capsys, ["identify-study", "--static-bootstrap", "1"],
+            "--static-bootstrap 1: give 3 refits or more")
+
+
 def test_identify_study_refuses_bad_static_pass_speeds(tmp_path, capsys):
     refused(tmp_path, capsys, ["identify-study", "--static-pass-speeds", "0.01,0"],
             "--static-pass-speeds: 0 must be a speed above 0 m/s")

@@ -78,7 +78,7 @@ def test_the_static_model_from_passes_faster_than_its_falling_band(tmp_path, cap
     recordings = experiment(tmp_path, "friction_model=1", extra=("--seed", str(seed), "--pass-speeds", speeds))
     info = identify(tmp_path, recordings, SEVEN, "--set", "friction_model=1", "--workers", "2", "--no-plot")
     assert info["converged"] and not info["intervals_checked"]
-    assert "the intervals are not checked for the Stribeck friction model" in capsys.readouterr().out
+    assert "the intervals (jacobian) are not checked for the Stribeck friction model" in capsys.readouterr().out
     errors = {name: abs(info["parameters"][name]["value"] / EXAMPLE_CYLINDER[name] - 1) for name in SEVEN}
     assert info["structure"]["flagged"] or max(errors.values()) < 1e-3, errors
 
@@ -151,10 +151,15 @@ def test_the_coverage_study_counts_what_its_fits_cover(tmp_path):
     low, high = coverage["expected_range"]
     assert low < 0.95 < high == 1.0
     assert (out / "coverage.png").stat().st_size > 0
+    # the same counts over the fits the structure check lets through
     unflagged = [row for row in coverage["rows"] if not row["structure_flagged"]]
+    assert coverage["unflagged"]["fits"] == len(unflagged) == 3 - coverage["structure_flagged"]
     for name, truth in coverage["truth"].items():
         errors = [abs(row["parameters"][name]["value"] / truth - 1) for row in unflagged]
-        assert coverage["unflagged_largest_relative_error"][name] == (max(errors) if errors else None)
+        assert coverage["unflagged"]["largest_relative_error"][name] == (max(errors) if errors else None)
+        if unflagged:
+            covered = [row["parameters"][name]["covered"] for row in unflagged]
+            assert coverage["unflagged"]["coverage"][name] == sum(covered) / len(unflagged)
     # the same Monte Carlo on the static friction model, in its own folder, its passes faster
     # than the band where the static law falls
     static = json.loads((out / "static" / "coverage.json").read_text())

@@ -20,6 +20,7 @@ import numpy as np
 
 from hydrocyl.cosim.plant import run_cosimulation
 from hydrocyl.models.parameters import default_parameters
+from hydrocyl.studies.identification.bootstrap import bootstrap, with_bootstrap
 from hydrocyl.studies.identification.data import Experiment, noise_levels
 from hydrocyl.studies.identification.design import (EXAMPLE_CYLINDER, PASS_SPEEDS, RECORDED,
                                                     SAMPLING_STEP, SensorLevels, programmes, record)
@@ -40,6 +41,7 @@ class CoverageJob:
     fmu: str
     max_evaluations: int
     pass_speeds: tuple[float, ...] = PASS_SPEEDS
+    bootstrap: int = 0  # refits of a parametric bootstrap for the intervals; 0: the Jacobian's
 
 
 def synthetic_experiments(names, fixed: dict, seed: int, duration: float, fmu: str,
@@ -78,6 +80,8 @@ def coverage_fit(job: CoverageJob) -> dict:
     fitter = Fitter(problem_of(experiments, job.names, job.fixed, job.fmu), SerialExecutor())
     outcome = fitter.fit(job.max_evaluations)
     analysis = analyse(outcome)
+    if job.bootstrap:
+        analysis = with_bootstrap(analysis, bootstrap(outcome, job.bootstrap, job.max_evaluations))
     row = {"seed": job.seed, "converged": outcome.converged, "fmu_runs": outcome.fmu_runs,
            "seconds": outcome.seconds, "structure_flagged": analysis["structure"]["flagged"],
            "parameters": {}, "initial_states": {}}
@@ -123,9 +127,10 @@ def scatter(coverage: dict, kind: str = "parameters") -> dict:
 
 
 def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu: str, executor,
-                 max_evaluations: int, bar=None, pass_speeds: tuple[float, ...] = PASS_SPEEDS) -> dict:
-    jobs = [CoverageJob(tuple(names), fixed, seed + i, duration, fmu, max_evaluations, tuple(pass_speeds))
-            for i in range(fits)]
+                 max_evaluations: int, bar=None, pass_speeds: tuple[float, ...] = PASS_SPEEDS,
+                 bootstrap_refits: int = 0) -> dict:
+    jobs = [CoverageJob(tuple(names), fixed, seed + i, duration, fmu, max_evaluations, tuple(pass_speeds),
+                        bootstrap_refits) for i in range(fits)]
     rows = []
     for _, row in executor.run(jobs, coverage_fit):
         if isinstance(row, LostRun):
@@ -135,27 +140,37 @@ def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu:
             bar.update(1)
     rows.sort(key=lambda r: r["seed"])
 
-    def share(kind: str, label: str) -> float:
-        return sum(r[kind][label]["covered"] for r in rows) / len(rows)
-
     initial = initial_truth([programme.name for programme in programmes(duration)], fixed)
     result = {"fits": fits, "parameters": list(names), "fixed": fixed, "duration": duration, "seed": seed,
               "pass_speeds": list(pass_speeds),
-              "truth": {name: EXAMPLE_CYLINDER[name] for name in names},
-              "coverage": {name: share("parameters", name) for name in names},
-              "initial_state_truth": initial,
-              "initial_state_coverage": {label: share("initial_states", label) for label in initial},
+              "intervals": ({"method": "bootstrap", "refits": bootstrap_refits} if bootstrap_refits
+                            else {"method": "jacobian"}),
+              "truth": {name: EXAMPLE_CYLINDER[name] for name in names}, "initial_state_truth": initial,
               "expected_range": list(binomial_range(fits)),
               "converged": sum(r["converged"] for r in rows),
               "structure_flagged": sum(r["structure_flagged"] for r in rows), "rows": rows}
     unflagged = [r for r in rows if not r["structure_flagged"]]
-    return result | {"normalised_error": scatter(result),
-                     "initial_state_normalised_error": scatter(result, "initial_states"),
-                     # how far the fits the structure check lets through end from the truth
-                     "unflagged_largest_relative_error": {
-                         name: max((abs(r["parameters"][name]["value"] / truth - 1) for r in unflagged),
-                                   default=None)
-                         for name, truth in result["truth"].items()}}
+    return (result | counted(result, rows)
+            # the fits the structure check lets through: how far from the truth, how often covered
+            | {"unflagged": counted(result, unflagged) | {"fits": len(unflagged), "expected_range": list(
+                binomial_range(len(unflagged))) if unflagged else None, "largest_relative_error": {
+                    name: max((abs(r["parameters"][name]["value"] / truth - 1) for r in unflagged), default=None)
+                    for name, truth in result["truth"].items()}}})
+
+
+def counted(result: dict, rows: list[dict]) -> dict:
+    """The shares of ``rows`` whose intervals cover the truth, and their normalised errors."""
+    if not rows:
+        return {}
+
+    def share(kind: str, label: str) -> float:
+        return sum(r[kind][label]["covered"] for r in rows) / len(rows)
+
+    some = result | {"rows": rows}
+    return {"coverage": {name: share("parameters", name) for name in result["truth"]},
+            "initial_state_coverage": {label: share("initial_states", label)
+                                       for label in result["initial_state_truth"]},
+            "normalised_error": scatter(some), "initial_state_normalised_error": scatter(some, "initial_states")}
 
 
 def tolerance_check(names, fixed: dict, seed: int, duration: float, fmu: str) -> dict:

@@ -123,6 +123,12 @@ class Unknown:
     def value(self, x: float) -> float:
         return self.start * math.exp(x) if self.log else self.start + INITIAL_SCALES[self.name] * x
 
+    def x_of(self, value: float) -> float:
+        """The inverse of value(): ``value`` in the fit's scale (-inf for a log-scaled 0)."""
+        if self.log:
+            return math.log(value / self.start) if value > 0 else -math.inf
+        return (value - self.start) / INITIAL_SCALES[self.name]
+
     def bounds(self) -> tuple[float, float]:
         bound = ranges.PLANT[self.name]
         if self.log:

@@ -11,10 +11,12 @@ identified.json::
      "structure": {"flagged", "limit", "worst": {"experiment", "signal", "rms_over_noise"}},
      "fmu_runs", "time_s", "evaluations", "jacobians", "converged", "message",
      "experiments": [{"name", "file", "rows", "step", "signals"}], "fixed", "hold", "tolerance",
-     "executor", "intervals_checked"}
+     "executor", "intervals": {"method", ["refits", "failed"]}, "intervals_checked"}
 
-``intervals_checked`` says whether hydrocyl identify-study's Monte Carlo found the 95 % intervals
-honest for the fit's friction model (INTERVALS_CHECKED).
+``intervals`` says how the intervals were made: "jacobian" (at the optimum), or "bootstrap" (then
+each entry has the Jacobian's as ``ci95_jacobian`` too). ``intervals_checked`` says whether
+hydrocyl identify-study's Monte Carlo found such intervals honest for the fit's friction model
+(INTERVALS_CHECKED).
 """
 from __future__ import annotations
 
@@ -39,9 +41,9 @@ SCENARIO_NAME = "identified.toml"
 # The scenario the identified plant is run in (its trajectory, controller and disturbance).
 SCENARIO_BASE = "fig1"
 SCALES = {"p_A": (1e-5, "bar"), "p_B": (1e-5, "bar"), "y": (1e3, "mm")}
-# The friction models whose intervals the Monte Carlo of hydrocyl identify-study found to cover
-# the truth about 95 % of the time (the static model's: too narrow, docs/identification.md).
-INTERVALS_CHECKED = ("LuGre",)
+# The friction models and interval methods whose intervals the Monte Carlo of hydrocyl
+# identify-study found to cover the truth about 95 % of the time (docs/identification.md).
+INTERVALS_CHECKED = {("LuGre", "jacobian")}
 
 
 def friction_model_name(fixed: dict) -> str:
@@ -54,13 +56,15 @@ def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict) -> 
     parameters, initial, segments = {}, {e.name: {} for e in problem.experiments}, {}
     for label, unknown in zip(analysis["labels"], problem.unknowns):
         entry = analysis["estimates"][label] | {"unit": unit[unknown.name]}
-        entry = {key: entry[key] for key in ("value", "ci95", "unit", "start")}
+        entry = {key: entry[key] for key in ("value", "ci95", "ci95_jacobian", "unit", "start")
+                 if key in entry}
         if unknown.experiment is None:
             parameters[unknown.name] = entry
         elif unknown.segment:
             segments.setdefault(problem.experiments[unknown.experiment].name, {})[label] = entry
         else:
             initial[problem.experiments[unknown.experiment].name][unknown.name] = entry
+    checked = (friction_model_name(fixed), analysis["intervals"]["method"]) in INTERVALS_CHECKED
     return {"parameters": parameters, "initial_states": initial,
             "correlation": {"names": analysis["labels"], "matrix": analysis["correlation"]},
             "correlation_limit": CORRELATION_LIMIT,
@@ -72,10 +76,10 @@ def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict) -> 
             "experiments": [{"name": e.name, "file": str(e.path), "rows": e.rows, "step": e.step,
                              "signals": list(e.measured)} for e in problem.experiments],
             "fixed": fixed, "hold": problem.hold, "tolerance": problem.tolerance,
-            "executor": executor,
-            "intervals_checked": friction_model_name(fixed) in INTERVALS_CHECKED} | ({"shooting": {"segment_s": problem.shooting,
-                                                    "segment_states": segments}}
-                                      if problem.shooting is not None else {})
+            "executor": executor, "intervals": analysis["intervals"],
+            "intervals_checked": checked} | ({"shooting": {"segment_s": problem.shooting,
+                                                         "segment_states": segments}}
+                                           if problem.shooting is not None else {})
 
 
 def interval_text(value: float, low: float, high: float) -> str:

@@ -79,7 +79,8 @@ def analyse(outcome: FitOutcome) -> dict:
         residuals[experiment.name] = signals
     worst = max(((e, s, v["rms_over_noise"]) for e, signals in residuals.items()
                  for s, v in signals.items()), key=lambda item: item[2])
-    return {"estimates": estimates, "labels": labels, "correlation": corr.tolist(),
+    return {"estimates": estimates, "intervals": {"method": "jacobian"}, "labels": labels,
+            "correlation": corr.tolist(),
             "poorly_identifiable": pairs, "residual_variance": variance, "residuals": residuals,
             "structure": {"flagged": worst[2] > STRUCTURE_LIMIT, "limit": STRUCTURE_LIMIT,
                           "worst": {"experiment": worst[0], "signal": worst[1],
