@@ -10,6 +10,10 @@ white noise at each signal's noise level, seeded with (BOOTSTRAP_SEED, i)), and 
 the estimate. An unknown's interval is its estimate +- t s in the fit's own scale (a parameter's
 logarithm, a state's offset), with s the standard deviation of the N refits and t Student's
 0.975 quantile for N - 1 degrees of freedom, so that a few refits give a wider interval.
+
+The refits start at the estimate and tend to stay in its basin: when a fit ends in a pit of a
+rough cost away from the truth, their scatter does not see that distance, and the intervals miss
+(measured on the static model, docs/identification.md).
 """
 from __future__ import annotations
 
