@@ -174,6 +174,7 @@ RANGES: dict[str, Range] = {
                         "of the recordings, checked with them)"),
     "--bootstrap": Range(0, 1000, "refits", "0 (none), or 3 refits or more (checked with --shooting)",
                          integer=True),
+    "--starts": Range(1, 100, "fits", integer=True),
 }
 
 

@@ -11,12 +11,13 @@ from hydrocyl.errors import UserError
 from hydrocyl.models import ranges
 from hydrocyl.paths import DEFAULT_FMU
 from hydrocyl.studies.identification.data import FITTED_SIGNALS, noise_levels, read_experiment
-from hydrocyl.studies.identification.fit import (FIT_RTOL, SHOOTING_SIGNALS, FitProblem, Fitter,
+from hydrocyl.studies.identification.fit import (FIT_RTOL, SHOOTING_SIGNALS, FitProblem,
                                                  check_fitted)
 from hydrocyl.models.parameters import default_parameters
 from hydrocyl.studies.identification.report import (friction_model_name, interval_text, plot_fit,
                                                     summary, write_scenario, write_summary)
 from hydrocyl.studies.identification.bootstrap import bootstrap, check_bootstrap, with_bootstrap
+from hydrocyl.studies.identification.starts import fit_from_starts
 from hydrocyl.studies.identification.uncertainty import analyse
 from hydrocyl.studies.run import output_folder
 
@@ -56,10 +57,15 @@ def register(subparsers) -> None:
                         "default: off, one simulation per recording)")
     parser.add_argument("--max-evaluations", type=int, default=60,
                         help="the most residual evaluations of the fit (default: 60)")
+    parser.add_argument("--starts", type=int, default=1, metavar="N",
+                        help="fit from N starts, the first the --start values, the others spread "
+                        "about them by some 10 %%, and keep the ending of least cost (for the "
+                        "static friction model's rough cost; default: 1)")
     parser.add_argument("--bootstrap", type=int, default=0, metavar="N",
-                        help="the intervals from N refits to data resampled from the fit (a "
-                        "parametric bootstrap), not from the Jacobian; for the static friction "
-                        "model, whose Jacobian intervals are too narrow (default: 0, none)")
+                        help="the intervals from N refits, from the fit's start, to data resampled "
+                        "from the fit (a parametric bootstrap), not from the Jacobian; for the "
+                        "static friction model, whose Jacobian intervals are too narrow (default: "
+                        "0, none)")
     parser.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help=f"the plant FMU (default: {DEFAULT_FMU})")
     parser.add_argument("--no-plot", action="store_true", help="write no plots")
     add_executor_options(parser)
@@ -110,6 +116,7 @@ def parse(args) -> tuple[list[str], dict, dict, dict]:
     if args.shooting is not None:
         option("--shooting", args.shooting)
     option("--bootstrap", args.bootstrap)
+    option("--starts", args.starts)
     check_bootstrap("--bootstrap", args.bootstrap, args.shooting)
     return names, start, fixed, noise
 
@@ -125,6 +132,18 @@ def check_shooting_data(seconds: float, experiments) -> None:
         if seconds < experiment.step:
             raise UserError(f"--shooting {seconds:g}: shorter than {experiment.path}'s sampling "
                             f"step {experiment.step:g} s")
+
+
+def print_starts(endings: list[dict]) -> None:
+    """A line for each start's ending, the kept one marked."""
+    kept = min((e for e in endings if "cost" in e), key=lambda e: e["cost"])
+    for k, ending in enumerate(endings, 1):
+        if "failed" in ending:
+            print(f"  start {k}: failed: {ending['failed']}")
+            continue
+        print(f"  start {k}: cost {ending['cost']:.6g}, worst residual {ending['worst_rms_over_noise']:.3g} "
+              f"times its noise, {'converged' if ending['converged'] else 'NOT converged'}, "
+              f"{ending['fmu_runs']} FMU runs" + ("  (kept)" if ending is kept else ""))
 
 
 def main(args) -> int:
@@ -155,7 +174,7 @@ def main(args) -> int:
     from tqdm import tqdm
     bar = tqdm(desc="identify", unit="FMU run", disable=None)
     try:
-        outcome = Fitter(problem, executor, bar).fit(args.max_evaluations)
+        outcome, endings = fit_from_starts(problem, args.starts, executor, args.max_evaluations, bar)
         bar.close()
         analysis = analyse(outcome)
         if args.bootstrap:
@@ -165,13 +184,18 @@ def main(args) -> int:
     finally:
         bar.close()
         executor.close()
-    info = summary(outcome, analysis, executor.label, fixed)
+    info = summary(outcome, analysis, executor.label, fixed, endings)
     print(f"{'converged' if outcome.converged else 'NOT converged'}: {outcome.message} "
           f"({outcome.evaluations} evaluations, {outcome.jacobians} Jacobians, {outcome.fmu_runs} "
           f"FMU runs, {outcome.seconds:.1f} s)")
+    if args.starts > 1:
+        print_starts(endings)
     intervals = info["intervals"]
+    if "bootstrap_failed" in intervals:
+        print(f"  {intervals['bootstrap_failed']}: the intervals are the Jacobian's")
     if intervals["method"] == "bootstrap":
         print(f"  the intervals from a bootstrap of {intervals['refits']} refits"
+              + (f" ({intervals['flagged']} more flagged by the structure check, left out)" if intervals["flagged"] else "")
               + (f" ({len(intervals['failed'])} failed: {intervals['failed'][0]})" if intervals["failed"] else ""))
     for name, entry in info["parameters"].items():
         low, high = entry["ci95"]

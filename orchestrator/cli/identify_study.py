@@ -23,7 +23,8 @@ from hydrocyl.studies.output_files import write_json
 from hydrocyl.studies.run import output_folder
 
 SEVEN = ",".join(EXAMPLE_CYLINDER)
-STATIC_BOOTSTRAP = 8  # refits: each fit of the static Monte Carlo takes 1 + 8 fits
+STATIC_BOOTSTRAP = 8  # refits: each fit of the static Monte Carlo takes STATIC_STARTS + 8 fits
+STATIC_STARTS = 4
 STRIBECK = float({name: value for value, name in FRICTION_MODELS.items()}["Stribeck"])  # the static model
 
 
@@ -34,8 +35,8 @@ def register(subparsers) -> None:
         "cylinder (both programmes of hydrocyl experiment, DURATION each, noise seeds SEED, SEED+1, "
         "...): how often each 95 %% interval covers the truth, the parameters' and the initial "
         "states' (OUT/coverage.json, OUT/coverage.png); the same for the static friction model "
-        "(OUT/static/, STATIC_FITS fits, its passes at STATIC_PASS_SPEEDS, its intervals from a "
-        "bootstrap of STATIC_BOOTSTRAP refits); "
+        "(OUT/static/, STATIC_FITS fits, its passes at STATIC_PASS_SPEEDS, each fit from "
+        "STATIC_STARTS starts, its intervals from a bootstrap of STATIC_BOOTSTRAP refits); "
         "the solver's error at the fit's tolerance against the sensors' noise; and the full fit "
         "of 8 s programmes with one Jacobian serial and parallel side by side (OUT/timing.json).")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
@@ -54,6 +55,9 @@ def register(subparsers) -> None:
     parser.add_argument("--static-bootstrap", type=int, default=STATIC_BOOTSTRAP, metavar="N",
                         help="the static model's intervals from a bootstrap of N refits (hydrocyl "
                         f"identify --bootstrap); 0: the Jacobian's (default: {STATIC_BOOTSTRAP})")
+    parser.add_argument("--static-starts", type=int, default=STATIC_STARTS, metavar="N",
+                        help="each of the static model's fits from N starts (hydrocyl identify "
+                        f"--starts; default: {STATIC_STARTS})")
     parser.add_argument("--duration", type=float, default=2.0,
                         help="each programme's duration in the Monte Carlo, s (default: 2)")
     parser.add_argument("--seed", type=int, default=1, help="the first fit's noise seed (default: 1)")
@@ -66,20 +70,25 @@ def register(subparsers) -> None:
     parser.set_defaults(func=main)
 
 
-def coverage_study(names, fixed: dict, fits: int, pass_speeds, refits: int, args, fmu: str,
-                   executor, out: Path) -> None:
+def coverage_study(names, fixed: dict, fits: int, pass_speeds, refits: int, starts: int, args,
+                   fmu: str, executor, out: Path) -> None:
     """One Monte Carlo: run, written to OUT/coverage.json and .png, its shares printed."""
     from tqdm import tqdm
     model = "the static friction model" if fixed.get("friction_model") == STRIBECK else "LuGre"
     print(f"identify-study: {fits} fits of {', '.join(names)} ({model}) to {args.duration:g} s "
-          f"programmes, passes at {speeds_text(pass_speeds)} m/s, intervals from "
+          f"programmes, passes at {speeds_text(pass_speeds)} m/s, {starts} start{'s' * (starts > 1)} "
+          "each, intervals from "
           + (f"a bootstrap of {refits} refits" if refits else "the Jacobian") + f", on the {executor.label}")
     with tqdm(total=fits, desc="coverage", unit="fit", disable=None) as bar:
         coverage = run_coverage(names, fixed, fits, args.seed, args.duration, fmu, executor,
-                                args.max_evaluations, bar, pass_speeds, refits)
+                                args.max_evaluations, bar, pass_speeds, refits, starts)
     write_json(coverage, out / "coverage.json")
     plot_coverage(coverage, out / "coverage.png")
     print(f"{coverage['converged']} of {fits} fits converged, {coverage['structure_flagged']} flagged")
+    if refits:
+        intervals = coverage["intervals"]
+        print(f"the bootstrap left out {intervals['flagged']} of {fits * refits} refits, flagged by the "
+              f"structure check; {intervals['without_intervals']} fits had too few refits for intervals")
     print_shares(coverage, "the fits")
     unflagged = coverage["unflagged"]
     if unflagged["fits"] and coverage["structure_flagged"]:
@@ -118,6 +127,9 @@ def main(args) -> int:
     if wrong:
         raise UserError(f"--static-bootstrap {wrong}")
     check_bootstrap("--static-bootstrap", args.static_bootstrap)
+    wrong = ranges.problem("--starts", args.static_starts)
+    if wrong:
+        raise UserError(f"--static-starts {wrong}")
     if args.static_fits < 0:
         raise UserError(f"--static-fits {args.static_fits}: must be 0 or more")
     if args.static_fits and "friction_model" in fixed:
@@ -128,15 +140,15 @@ def main(args) -> int:
     static_speeds = parse_pass_speeds("--static-pass-speeds", args.static_pass_speeds,
                                       EXAMPLE_CYLINDER | fixed, args.duration)
     out = output_folder(args.out)
-    studies = [(out, fixed, args.fits, PASS_SPEEDS, 0)]
+    studies = [(out, fixed, args.fits, PASS_SPEEDS, 0, 1)]
     if args.static_fits:
         studies.append((output_folder(out / "static"), fixed | {"friction_model": STRIBECK},
-                        args.static_fits, static_speeds, args.static_bootstrap))
+                        args.static_fits, static_speeds, args.static_bootstrap, args.static_starts))
     fmu = str(Path(args.fmu).resolve())
     executor = make_executor(args)
     try:
-        for folder, settings, fits, pass_speeds, refits in studies:
-            coverage_study(names, settings, fits, pass_speeds, refits, args, fmu, executor, folder)
+        for folder, settings, fits, pass_speeds, refits, starts in studies:
+            coverage_study(names, settings, fits, pass_speeds, refits, starts, args, fmu, executor, folder)
         if args.no_timing:
             return 0
         tolerance = tolerance_check(names, fixed, args.seed, PROGRAMME_DURATION, fmu)

@@ -119,6 +119,15 @@ def test_bad_numbers_of_bootstrap_refits(tmp_path, capsys):
             "--static-bootstrap 1: give 3 refits or more")
 
 
+def test_bad_numbers_of_starts(tmp_path, capsys):
+    path = recording(tmp_path, HEADER + "".join(rows()))
+    fit = ["identify", str(path), "--parameters", "F_C"]
+    refused(tmp_path, capsys, fit + ["--starts", "0"], "--starts 0 is outside its range [1, 100]")
+    refused(tmp_path, capsys, fit + ["--starts", "101"], "--starts 101 is outside its range [1, 100]")
+    refused(tmp_path, capsys, ["identify-study", "--static-starts", "0"],
+            "--static-starts 0 is outside its range [1, 100]")
+
+
 def test_identify_study_refuses_bad_static_pass_speeds(tmp_path, capsys):
     refused(tmp_path, capsys, ["identify-study", "--static-pass-speeds", "0.01,0"],
             "--static-pass-speeds: 0 must be a speed above 0 m/s")

@@ -38,7 +38,8 @@ def test_every_number_a_scenario_sets_has_a_range_and_every_range_a_setting():
     assert not missing, f"settings without a range in hydrocyl.models.ranges: {missing}"
     sweep_and_options = {"random.samples", "random.seed", "fail_above", "--workers",
                          "--cluster local:N", "--worker-timeout", "--duration", "--seed",
-                         "--max-evaluations", "--noise", "--fits", "--shooting", "--bootstrap"}
+                         "--max-evaluations", "--noise", "--fits", "--shooting", "--bootstrap",
+                         "--starts"}
     stale = sorted(set(ranges.RANGES) - keys - sweep_and_options)
     assert not stale, f"ranges of no setting: {stale}"
 

@@ -69,19 +69,30 @@ def test_lugre_seven_parameters_from_position_and_pressures(tmp_path):
     assert sorted(p.name for p in (tmp_path / "fit").glob("*.png")) == ["dynamic_fit.png", "passes_fit.png"]
 
 
-@pytest.mark.parametrize("seed", [1, 3])
-def test_the_static_model_from_passes_faster_than_its_falling_band(tmp_path, capsys, seed):
+@pytest.mark.parametrize("seed, starts", [(1, 1), (3, 2)])
+def test_the_static_model_from_passes_faster_than_its_falling_band(tmp_path, capsys, seed, starts):
     # the static Monte Carlo's case (2 s programmes, STATIC_PASS_SPEEDS) through the command
     # line: the fit converges, its intervals are marked unchecked, and it ends within 1 % of the
-    # truth or is flagged (seed 1 ends 0.02 % off, seed 3 0.13 % off, both unflagged; which
-    # minimum a fit finds can turn on as little as the recordings' order: the cost is rough)
+    # truth or is flagged. Seed 1 from plant.toml's start ends 0.02 % off. Seed 3 from there ends
+    # in a pit 0.13 % off, its position's residual 1.29 times its noise, unflagged (the cost is
+    # rough): its second start ends at the noise level near the truth, at a lower cost, and is kept.
     speeds = ",".join(f"{v:g}" for v in STATIC_PASS_SPEEDS)
     recordings = experiment(tmp_path, "friction_model=1", extra=("--seed", str(seed), "--pass-speeds", speeds))
-    info = identify(tmp_path, recordings, SEVEN, "--set", "friction_model=1", "--workers", "2", "--no-plot")
+    info = identify(tmp_path, recordings, SEVEN, "--set", "friction_model=1", "--workers", "2", "--no-plot",
+                    "--starts", str(starts))
     assert info["converged"] and not info["intervals_checked"]
-    assert "the intervals (jacobian) are not checked for the Stribeck friction model" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "the intervals (jacobian) are not checked for the Stribeck friction model" in printed
     errors = {name: abs(info["parameters"][name]["value"] / EXAMPLE_CYLINDER[name] - 1) for name in SEVEN}
     assert info["structure"]["flagged"] or max(errors.values()) < 0.01, errors
+    assert ("  start 2: cost " in printed) == (starts > 1) and ("(kept)" in printed) == (starts > 1)
+    if starts > 1:
+        first, second = info["starts"]
+        assert first["worst_rms_over_noise"] > 1.2 and second["worst_rms_over_noise"] < 1.1
+        assert second["cost"] < first["cost"]
+        assert {name: info["parameters"][name]["start"] for name in SEVEN} == second["start"]
+        assert info["fmu_runs"] == first["fmu_runs"] + second["fmu_runs"]
+        assert max(errors.values()) < 1e-3, errors
 
 
 def _check_schema(info: dict, names, recordings) -> None:

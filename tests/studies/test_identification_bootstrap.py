@@ -1,7 +1,8 @@
 """The parametric bootstrap of a fit (hydrocyl identify --bootstrap N): data resampled from the
-fitted model with the fit's noise levels, refitted from the estimate; each interval the estimate
-+- Student's t times the refits' standard deviation in the fit's scale; the Jacobian's kept
-beside it; bad numbers of refits refused."""
+fitted model with the fit's noise levels, refitted from the fit's own start; refits the structure
+check flags left out and counted; each interval the estimate +- Student's t times the kept refits'
+standard deviation in the fit's scale; the Jacobian's kept beside it; bad numbers of refits
+refused."""
 from __future__ import annotations
 
 import json
@@ -11,9 +12,11 @@ import pytest
 from scipy.stats import t as student_t
 
 from hydrocyl import cli
-from hydrocyl.studies.identification.bootstrap import bootstrap, resampled
+from hydrocyl.studies.identification import bootstrap as bootstrap_module
+from hydrocyl.studies.identification.bootstrap import BootstrapJob, Refit, bootstrap, refit, resampled, with_bootstrap
 from hydrocyl.studies.identification.coverage import problem_of, synthetic_experiments
-from hydrocyl.studies.identification.fit import Fitter, simulate_job
+from hydrocyl.studies.identification.fit import INITIAL_SIGNAL, FitFailed, Fitter, simulate_job
+from hydrocyl.studies.identification.uncertainty import analyse
 from hydrocyl.studies.sweep.executors import SerialExecutor
 from support import fmu_path
 
@@ -59,6 +62,47 @@ def test_the_intervals_are_t_times_the_refits_scatter(fitted):
     assert bootstrap(fitted, 4, 60)["values"] == result["values"]
 
 
+def test_a_refit_repeats_the_fit_from_its_start_not_from_the_estimate(fitted, monkeypatch):
+    started = []
+
+    class Recording:
+        def __init__(self, problem, executor):
+            started.append(problem)
+
+        def fit(self, max_evaluations):
+            raise FitFailed("stopped here")
+
+    monkeypatch.setattr(bootstrap_module, "Fitter", Recording)
+    assert refit(BootstrapJob(fitted.problem, fitted.x, 0, 60)) == "stopped here"
+    again = started[0]
+    assert again.start == fitted.problem.start
+    estimate = [u.value(float(x)) for u, x in zip(fitted.problem.unknowns, fitted.x)]
+    for j, unknown in enumerate(again.unknowns[:len(NAMES)]):
+        assert unknown.start == fitted.problem.start[unknown.name] != pytest.approx(estimate[j], rel=1e-3)
+    # the initial states from the resampled first samples, as the fit guessed its own
+    for unknown in again.unknowns[len(NAMES):]:
+        assert unknown.start == again.experiments[unknown.experiment].measured[INITIAL_SIGNAL[unknown.name]][0]
+
+
+def test_flagged_refits_are_left_out_and_counted(fitted, monkeypatch):
+    values = np.array(bootstrap(fitted, 4, 60)["values"])
+
+    def flag_the_first_two(job):
+        return Refit(values[job.index].tolist(), job.index < 2)
+
+    monkeypatch.setattr(bootstrap_module, "refit", flag_the_first_two)
+    too_few = bootstrap(fitted, 4, 60)
+    assert too_few == {"refits": 2, "failed": [], "flagged": 2,
+                       "error": "bootstrap: only 2 of 4 refits ended unflagged (2 flagged by the structure check)"}
+    analysis = analyse(fitted)
+    assert with_bootstrap(analysis, too_few) == analysis | {"intervals": {
+        "method": "jacobian", "bootstrap_failed": too_few["error"]}}
+    monkeypatch.setattr(bootstrap_module, "refit", lambda job: Refit(values[job.index % 4].tolist(), job.index < 2))
+    kept = bootstrap(fitted, 6, 60)
+    assert (kept["refits"], kept["flagged"]) == (4, 2)
+    assert kept["values"] == np.roll(values, -2, axis=0).tolist()  # refits 2-5: values 2, 3, 0, 1
+
+
 def test_identify_writes_the_bootstrap_intervals_and_keeps_the_jacobians(tmp_path, capsys):
     data = tmp_path / "data"
     assert cli.main(["experiment", "--out", str(data), "--duration", "0.5", "--fmu", str(fmu_path())]) == 0
@@ -67,7 +111,7 @@ def test_identify_writes_the_bootstrap_intervals_and_keeps_the_jacobians(tmp_pat
                      "--out", str(out), "--bootstrap", "3", "--workers", "2", "--no-plot",
                      "--fmu", str(fmu_path())]) == 0
     info = json.loads((out / "identified.json").read_text())
-    assert info["intervals"] == {"method": "bootstrap", "refits": 3, "failed": []}
+    assert info["intervals"] == {"method": "bootstrap", "refits": 3, "failed": [], "flagged": 0}
     for entry in info["parameters"].values():
         assert set(entry) == {"value", "ci95", "ci95_jacobian", "unit", "start"}
         assert entry["ci95"] != entry["ci95_jacobian"]
@@ -77,3 +121,18 @@ def test_identify_writes_the_bootstrap_intervals_and_keeps_the_jacobians(tmp_pat
     printed = capsys.readouterr().out
     assert "the intervals from a bootstrap of 3 refits" in printed
     assert "the intervals (bootstrap) are not checked for the LuGre friction model" in printed
+
+
+def test_identify_keeps_the_fit_when_the_bootstrap_gives_no_intervals(tmp_path, capsys, monkeypatch):
+    data = tmp_path / "data"
+    assert cli.main(["experiment", "--out", str(data), "--duration", "0.5", "--fmu", str(fmu_path())]) == 0
+    monkeypatch.setattr(bootstrap_module, "refit", lambda job: Refit([0.0], flagged=True))
+    out = tmp_path / "fit"
+    assert cli.main(["identify", *map(str, sorted(data.glob("*.csv"))), "--parameters", ",".join(NAMES),
+                     "--out", str(out), "--bootstrap", "3", "--workers", "1", "--no-plot",
+                     "--fmu", str(fmu_path())]) == 0
+    info = json.loads((out / "identified.json").read_text())
+    why = "bootstrap: only 0 of 3 refits ended unflagged (3 flagged by the structure check)"
+    assert info["intervals"] == {"method": "jacobian", "bootstrap_failed": why}
+    assert all("ci95_jacobian" not in entry for entry in info["parameters"].values())
+    assert f"  {why}: the intervals are the Jacobian's" in capsys.readouterr().out

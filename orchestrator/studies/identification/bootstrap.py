@@ -6,14 +6,16 @@ friction model's is not (docs/identification.md): its fits end at minima of a ro
 their Jacobian intervals are several times too narrow. The bootstrap measures the scatter of the
 whole fit instead: N times, each recording is made anew as the fitted model would record it (its
 outputs simulated at the estimate with the recorded inputs, from the estimated initial state, plus
-white noise at each signal's noise level, seeded with (BOOTSTRAP_SEED, i)), and refitted from
-the estimate. An unknown's interval is its estimate +- t s in the fit's own scale (a parameter's
-logarithm, a state's offset), with s the standard deviation of the N refits and t Student's
-0.975 quantile for N - 1 degrees of freedom, so that a few refits give a wider interval.
+white noise at each signal's noise level, seeded with (BOOTSTRAP_SEED, i)), and fitted again as
+the fit itself was: from the same start, the initial states guessed from the first samples. A
+refit the structure check flags is left out and counted, as a user would reject such a fit. An
+unknown's interval is its estimate +- t s in the fit's own scale (a parameter's logarithm, a
+state's offset), with s the standard deviation of the kept refits and t Student's 0.975 quantile
+for their number less one, so that a few refits give a wider interval.
 
-The refits start at the estimate and tend to stay in its basin: when a fit ends in a pit of a
-rough cost away from the truth, their scatter does not see that distance, and the intervals miss
-(measured on the static model, docs/identification.md).
+Refits started from the estimate instead stay in its pit of a rough cost, and their scatter
+misses how far from the truth the pit may lie (measured on the static model,
+docs/identification.md); refits from the fit's start repeat the whole procedure, pit included.
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ from scipy.stats import t as student_t
 from hydrocyl.errors import UserError
 from hydrocyl.studies.identification.data import Experiment
 from hydrocyl.studies.identification.fit import FitFailed, FitOutcome, FitProblem, Fitter, simulate_job
+from hydrocyl.studies.identification.uncertainty import residual_check
 from hydrocyl.studies.sweep.executors import LostRun, SerialExecutor
 
 BOOTSTRAP_SEED = 20261221  # the resampled noise's seed, with each refit's index
@@ -62,18 +65,26 @@ def resampled(problem: FitProblem, x: np.ndarray, rng: np.random.Generator) -> l
     return experiments
 
 
-def refit(job: BootstrapJob) -> list[float] | str:
-    """The refit's values of every unknown (the problem's order), or why it failed."""
+@dataclass(frozen=True)
+class Refit:
+    """One refit's values of every unknown (the problem's order) and its structure flag."""
+
+    values: list[float]
+    flagged: bool
+
+
+def refit(job: BootstrapJob) -> Refit | str:
+    """The refit of resampled data from the fit's start, or why it failed."""
     problem = job.problem
     experiments = resampled(problem, job.x, np.random.default_rng([BOOTSTRAP_SEED, job.index]))
-    estimate = {u.name: u.value(float(x)) for u, x in zip(problem.unknowns, job.x) if u.experiment is None}
-    again = FitProblem(experiments, problem.names, estimate, problem.fixed, problem.noise, problem.fmu,
+    again = FitProblem(experiments, problem.names, problem.start, problem.fixed, problem.noise, problem.fmu,
                        problem.hold, problem.tolerance)
     try:
         outcome = Fitter(again, SerialExecutor()).fit(job.max_evaluations)
     except FitFailed as error:
         return str(error)
-    return [u.value(float(x)) for u, x in zip(again.unknowns, outcome.x)]
+    return Refit([u.value(float(x)) for u, x in zip(again.unknowns, outcome.x)],
+                 residual_check(outcome)[1]["flagged"])
 
 
 def check_bootstrap(option_name: str, refits: int, shooting=None) -> None:
@@ -86,22 +97,27 @@ def check_bootstrap(option_name: str, refits: int, shooting=None) -> None:
 
 
 def bootstrap(outcome: FitOutcome, refits: int, max_evaluations: int, executor=None, bar=None) -> dict:
-    """The ``refits`` refits on ``executor`` (serial by default) and the intervals they give:
-    ``{"refits", "failed", "ci95": {label: [lo, hi]}, "values": [[one refit's unknowns], ...]}``;
-    ``bar`` counts the refits."""
+    """The ``refits`` refits on ``executor`` (serial by default) and the intervals the unflagged
+    ones give: ``{"refits" (kept), "failed": [why], "flagged" (left out), "ci95": {label: [lo, hi]},
+    "values": [[one kept refit's unknowns], ...]}``, or instead of the last two an ``"error"`` when
+    fewer than FEWEST_REFITS were kept; ``bar`` counts the refits."""
     problem = outcome.problem
     jobs = [BootstrapJob(problem, outcome.x, i, max_evaluations) for i in range(refits)]
-    values, failed = [], []
+    values, failed, flagged = [], [], 0
     for job, result in (executor or SerialExecutor()).run(jobs, refit):
         if isinstance(result, (str, LostRun)):
             failed.append(result if isinstance(result, str) else result.message)
+        elif result.flagged:
+            flagged += 1
         else:
-            values.append((job.index, result))
+            values.append((job.index, result.values))
         if bar is not None:
             bar.update(1)
+    counts = {"refits": len(values), "failed": failed, "flagged": flagged}
     if len(values) < FEWEST_REFITS:
-        raise UserError(f"bootstrap: only {len(values)} of {refits} refits ended"
-                        + (f" ({failed[0]})" if failed else ""))
+        return counts | {"error": f"bootstrap: only {len(values)} of {refits} refits ended unflagged"
+                         + (f" ({flagged} flagged by the structure check)" if flagged else "")
+                         + (f" ({failed[0]})" if failed else "")}
     values = np.array([v for _, v in sorted(values)])
     t = float(student_t.ppf(0.975, len(values) - 1))
     intervals = {}
@@ -109,15 +125,17 @@ def bootstrap(outcome: FitOutcome, refits: int, max_evaluations: int, executor=N
         scaled = np.array([unknown.x_of(v) for v in values[:, j]])
         half = t * float(np.std(scaled, ddof=1))
         intervals[label] = list(unknown.interval(float(outcome.x[j]), half if math.isfinite(half) else math.inf))
-    return {"refits": len(values), "failed": failed, "ci95": intervals, "values": values.tolist()}
-
+    return counts | {"ci95": intervals, "values": values.tolist()}
 
 
 def with_bootstrap(analysis: dict, result: dict) -> dict:
     """``analysis`` (uncertainty.analyse's) with the bootstrap's intervals as ``ci95``, the
-    Jacobian's kept as ``ci95_jacobian``."""
+    Jacobian's kept as ``ci95_jacobian``; when the bootstrap has none, the Jacobian's stay, and
+    ``intervals`` says why (``bootstrap_failed``)."""
+    if "error" in result:
+        return analysis | {"intervals": analysis["intervals"] | {"bootstrap_failed": result["error"]}}
     estimates = {label: entry | {"ci95": result["ci95"][label], "ci95_jacobian": entry["ci95"]}
                  for label, entry in analysis["estimates"].items()}
     return analysis | {"estimates": estimates,
                        "intervals": {"method": "bootstrap", "refits": result["refits"],
-                                     "failed": result["failed"]}}
+                                     "failed": result["failed"], "flagged": result["flagged"]}}

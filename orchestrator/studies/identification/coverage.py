@@ -25,6 +25,7 @@ from hydrocyl.studies.identification.data import Experiment, noise_levels
 from hydrocyl.studies.identification.design import (EXAMPLE_CYLINDER, PASS_SPEEDS, RECORDED,
                                                     SAMPLING_STEP, SensorLevels, programmes, record)
 from hydrocyl.studies.identification.fit import FIT_RTOL, INITIAL_STATE, FitProblem, Fitter
+from hydrocyl.studies.identification.starts import fit_from_starts
 from hydrocyl.studies.identification.uncertainty import analyse
 from hydrocyl.studies.sweep.executors import LostRun, SerialExecutor
 
@@ -42,6 +43,7 @@ class CoverageJob:
     max_evaluations: int
     pass_speeds: tuple[float, ...] = PASS_SPEEDS
     bootstrap: int = 0  # refits of a parametric bootstrap for the intervals; 0: the Jacobian's
+    starts: int = 1  # the fit's starts (hydrocyl.studies.identification.starts)
 
 
 def synthetic_experiments(names, fixed: dict, seed: int, duration: float, fmu: str,
@@ -74,17 +76,27 @@ def initial_truth(recordings, fixed: dict) -> dict[str, float]:
 
 def coverage_fit(job: CoverageJob) -> dict:
     """One fit of the Monte Carlo: its estimates, intervals, whether each covers the truth (the
-    named parameters', and each recording's initial state's)."""
+    named parameters', and each recording's initial state's); with a bootstrap, its refits kept,
+    flagged and failed (when too few were kept, the fit has no intervals and covers nothing)."""
     experiments = synthetic_experiments(job.names, job.fixed, job.seed, job.duration, job.fmu,
                                         job.pass_speeds)
-    fitter = Fitter(problem_of(experiments, job.names, job.fixed, job.fmu), SerialExecutor())
-    outcome = fitter.fit(job.max_evaluations)
+    outcome, _ = fit_from_starts(problem_of(experiments, job.names, job.fixed, job.fmu), job.starts,
+                                 SerialExecutor(), job.max_evaluations)
     analysis = analyse(outcome)
+    refits = {}
     if job.bootstrap:
-        analysis = with_bootstrap(analysis, bootstrap(outcome, job.bootstrap, job.max_evaluations))
+        result = bootstrap(outcome, job.bootstrap, job.max_evaluations)
+        refits = {"refits": {key: result[key] for key in ("refits", "flagged", "failed", "error") if key in result}}
+        if "error" in result:
+            # no interval: each a point at the estimate, which covers nothing
+            analysis["estimates"] = {label: entry | {"ci95": [entry["value"]] * 2}
+                                     for label, entry in analysis["estimates"].items()}
+        else:
+            analysis = with_bootstrap(analysis, result)
     row = {"seed": job.seed, "converged": outcome.converged, "fmu_runs": outcome.fmu_runs,
            "seconds": outcome.seconds, "structure_flagged": analysis["structure"]["flagged"],
-           "parameters": {}, "initial_states": {}}
+           "worst_rms_over_noise": analysis["structure"]["worst"]["rms_over_noise"],
+           "parameters": {}, "initial_states": {}} | refits
     truths = {"parameters": {name: EXAMPLE_CYLINDER[name] for name in job.names},
               "initial_states": initial_truth([e.name for e in experiments], job.fixed)}
     for kind, truth in truths.items():
@@ -128,9 +140,9 @@ def scatter(coverage: dict, kind: str = "parameters") -> dict:
 
 def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu: str, executor,
                  max_evaluations: int, bar=None, pass_speeds: tuple[float, ...] = PASS_SPEEDS,
-                 bootstrap_refits: int = 0) -> dict:
+                 bootstrap_refits: int = 0, starts: int = 1) -> dict:
     jobs = [CoverageJob(tuple(names), fixed, seed + i, duration, fmu, max_evaluations, tuple(pass_speeds),
-                        bootstrap_refits) for i in range(fits)]
+                        bootstrap_refits, starts) for i in range(fits)]
     rows = []
     for _, row in executor.run(jobs, coverage_fit):
         if isinstance(row, LostRun):
@@ -142,9 +154,11 @@ def run_coverage(names, fixed: dict, fits: int, seed: int, duration: float, fmu:
 
     initial = initial_truth([programme.name for programme in programmes(duration)], fixed)
     result = {"fits": fits, "parameters": list(names), "fixed": fixed, "duration": duration, "seed": seed,
-              "pass_speeds": list(pass_speeds),
-              "intervals": ({"method": "bootstrap", "refits": bootstrap_refits} if bootstrap_refits
-                            else {"method": "jacobian"}),
+              "pass_speeds": list(pass_speeds), "starts": starts,
+              "intervals": ({"method": "bootstrap", "refits": bootstrap_refits,
+                             "flagged": sum(r["refits"]["flagged"] for r in rows),
+                             "without_intervals": sum("error" in r["refits"] for r in rows)}
+                            if bootstrap_refits else {"method": "jacobian"}),
               "truth": {name: EXAMPLE_CYLINDER[name] for name in names}, "initial_state_truth": initial,
               "expected_range": list(binomial_range(fits)),
               "converged": sum(r["converged"] for r in rows),

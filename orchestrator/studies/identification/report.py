@@ -11,10 +11,13 @@ identified.json::
      "structure": {"flagged", "limit", "worst": {"experiment", "signal", "rms_over_noise"}},
      "fmu_runs", "time_s", "evaluations", "jacobians", "converged", "message",
      "experiments": [{"name", "file", "rows", "step", "signals"}], "fixed", "hold", "tolerance",
-     "executor", "intervals": {"method", ["refits", "failed"]}, "intervals_checked"}
+     "executor", "intervals": {"method", ["refits", "failed", "flagged"] | ["bootstrap_failed"]},
+     "intervals_checked", ["starts": [{"start", "cost", "converged", "worst_rms_over_noise", "fmu_runs"}
+                                      | {"start", "failed"}]]}
 
 ``intervals`` says how the intervals were made: "jacobian" (at the optimum), or "bootstrap" (then
-each entry has the Jacobian's as ``ci95_jacobian`` too). ``intervals_checked`` says whether
+each entry has the Jacobian's as ``ci95_jacobian`` too); ``bootstrap_failed`` says why a bootstrap
+asked for gave none. ``intervals_checked`` says whether
 hydrocyl identify-study's Monte Carlo found such intervals honest for the fit's friction model
 (INTERVALS_CHECKED).
 """
@@ -50,7 +53,9 @@ def friction_model_name(fixed: dict) -> str:
     return FRICTION_MODELS[int(fixed.get("friction_model", default_parameters()["friction_model"]))]
 
 
-def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict) -> dict:
+def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict, endings: list[dict] = ()) -> dict:
+    """identified.json's content; ``endings`` each start's (starts.fit_from_starts), listed when
+    there were several."""
     problem = outcome.problem
     unit = units()
     parameters, initial, segments = {}, {e.name: {} for e in problem.experiments}, {}
@@ -79,7 +84,8 @@ def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict) -> 
             "executor": executor, "intervals": analysis["intervals"],
             "intervals_checked": checked} | ({"shooting": {"segment_s": problem.shooting,
                                                          "segment_states": segments}}
-                                           if problem.shooting is not None else {})
+                                           if problem.shooting is not None else {}) | (
+        {"starts": list(endings)} if len(endings) > 1 else {})
 
 
 def interval_text(value: float, low: float, high: float) -> str:

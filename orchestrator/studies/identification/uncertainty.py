@@ -66,8 +66,17 @@ def analyse(outcome: FitOutcome) -> dict:
     pairs = [{"parameters": [labels[i], labels[j]], "correlation": float(corr[i, j])}
              for i in range(len(labels)) for j in range(i + 1, len(labels))
              if abs(corr[i, j]) > CORRELATION_LIMIT]
+    residuals, structure = residual_check(outcome)
+    return {"estimates": estimates, "intervals": {"method": "jacobian"}, "labels": labels,
+            "correlation": corr.tolist(),
+            "poorly_identifiable": pairs, "residual_variance": variance, "residuals": residuals,
+            "structure": structure}
+
+
+def residual_check(outcome: FitOutcome) -> tuple[dict, dict]:
+    """The residuals by recording and signal, against the noise; the structure flag of the worst."""
     residuals, offset = {}, 0
-    for experiment, noise in zip(problem.experiments, problem.noise):
+    for experiment, noise in zip(outcome.problem.experiments, outcome.problem.noise):
         signals = {}
         for name in experiment.measured:
             part = outcome.residuals[offset:offset + experiment.rows - 1]
@@ -79,12 +88,8 @@ def analyse(outcome: FitOutcome) -> dict:
         residuals[experiment.name] = signals
     worst = max(((e, s, v["rms_over_noise"]) for e, signals in residuals.items()
                  for s, v in signals.items()), key=lambda item: item[2])
-    return {"estimates": estimates, "intervals": {"method": "jacobian"}, "labels": labels,
-            "correlation": corr.tolist(),
-            "poorly_identifiable": pairs, "residual_variance": variance, "residuals": residuals,
-            "structure": {"flagged": worst[2] > STRUCTURE_LIMIT, "limit": STRUCTURE_LIMIT,
-                          "worst": {"experiment": worst[0], "signal": worst[1],
-                                    "rms_over_noise": worst[2]}}}
+    return residuals, {"flagged": worst[2] > STRUCTURE_LIMIT, "limit": STRUCTURE_LIMIT,
+                       "worst": {"experiment": worst[0], "signal": worst[1], "rms_over_noise": worst[2]}}
 
 
 def _lag1(part: np.ndarray) -> float:
