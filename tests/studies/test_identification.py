@@ -14,7 +14,7 @@ import pytest
 from hydrocyl import cli
 from hydrocyl.cosim.scenario import load_scenario
 from hydrocyl.models.parameters import default_parameters
-from hydrocyl.studies.identification.data import noise_level
+from hydrocyl.studies.identification.data import noise_level, quantisation_step
 from hydrocyl.studies.identification.design import EXAMPLE_CYLINDER, PASS_SPEEDS, STATIC_PASS_SPEEDS
 from support import fmu_path
 
@@ -125,6 +125,18 @@ def test_karnopp_data_fitted_with_lugre_is_flagged(tmp_path):
     assert all(entry["start"] == default_parameters()[name] for name, entry in info["parameters"].items())
     structure = info["structure"]
     assert structure["flagged"] and structure["worst"]["rms_over_noise"] > 3 * structure["limit"]
+
+
+def test_the_quantisation_step_of_a_quantised_signal_and_none_of_noise():
+    q = 1e-6
+    rng = np.random.default_rng(4)
+    smooth = 0.25 + 0.01 * np.sin(np.linspace(0, 6, 2000))
+    # a grid off the zero and the decimals of a CSV file: still whole numbers of steps
+    quantised = np.array([float(f"{v:.17g}") for v in q * np.floor((smooth - 0.3 * q) / q + 0.5) + 0.3 * q])
+    assert quantisation_step(quantised) == pytest.approx(q, rel=1e-6)
+    assert quantisation_step(smooth + 2.5e4 * rng.standard_normal(len(smooth))) is None
+    assert quantisation_step(smooth) is None
+    assert quantisation_step(np.full(100, 0.25)) is None
 
 
 def test_the_noise_level_of_white_noise_on_a_smooth_signal():

@@ -1,5 +1,6 @@
 """The parametric bootstrap of a fit (hydrocyl identify --bootstrap N): data resampled from the
-fitted model with the fit's noise levels, refitted from the fit's own start; refits the structure
+fitted model, a quantised signal quantised anew, the others with white noise at the fit's noise
+levels, refitted from the fit's own start; refits the structure
 check flags left out and counted; each interval the estimate +- Student's t times the kept refits'
 standard deviation in the fit's scale; the Jacobian's kept beside it; bad numbers of refits
 refused."""
@@ -15,6 +16,7 @@ from hydrocyl import cli
 from hydrocyl.studies.identification import bootstrap as bootstrap_module
 from hydrocyl.studies.identification.bootstrap import BootstrapJob, Refit, bootstrap, refit, resampled, with_bootstrap
 from hydrocyl.studies.identification.coverage import problem_of, synthetic_experiments
+from hydrocyl.studies.identification.data import quantisation_step
 from hydrocyl.studies.identification.fit import INITIAL_SIGNAL, FitFailed, Fitter, simulate_job
 from hydrocyl.studies.identification.uncertainty import analyse
 from hydrocyl.studies.sweep.executors import SerialExecutor
@@ -33,6 +35,7 @@ def fitted():
 def test_resampled_data_are_the_fitted_model_plus_noise_at_its_levels(fitted):
     problem = fitted.problem
     new = resampled(problem, fitted.x, np.random.default_rng(7))
+    again = resampled(problem, fitted.x, np.random.default_rng(8))
     for index, experiment in enumerate(new):
         simulated = simulate_job(problem.job(fitted.x, index, 0, (index, 0)))
         assert np.array_equal(experiment.U, problem.experiments[index].U)
@@ -40,7 +43,17 @@ def test_resampled_data_are_the_fitted_model_plus_noise_at_its_levels(fitted):
         for name, samples in experiment.measured.items():
             noise = samples[1:] - simulated[name]
             level = problem.noise[index][name]
+            q = quantisation_step(problem.experiments[index].measured[name])
+            if name == "y":
+                # the position sensor's 1 µm steps: read on a grid of that step, drawn anew
+                assert q == pytest.approx(1e-6, rel=1e-6) and quantisation_step(samples) == pytest.approx(q)
+                assert np.max(np.abs(noise)) <= q / 2 * (1 + 1e-6)
+                assert np.std(noise) == pytest.approx(q / np.sqrt(12), rel=0.1)
+                grids = [np.median(np.mod(d.measured["y"], q)) for d in (experiment, again[index])]
+                assert abs(grids[0] - grids[1]) > 1e-3 * q
+                continue
             # 500 samples of white noise: their standard deviation within 10 % of the level
+            assert q is None
             assert np.std(noise) == pytest.approx(level, rel=0.1)
             assert abs(np.mean(noise)) < 4 * level / np.sqrt(len(noise))
             assert abs(samples[0] - start[f"{name}_start"]) < 6 * level

@@ -26,13 +26,17 @@ import numpy as np
 from scipy.stats import t as student_t
 
 from hydrocyl.errors import UserError
-from hydrocyl.studies.identification.data import Experiment
+from hydrocyl.studies.identification.data import Experiment, quantisation_step
 from hydrocyl.studies.identification.fit import FitFailed, FitOutcome, FitProblem, Fitter, simulate_job
 from hydrocyl.studies.identification.uncertainty import residual_check
 from hydrocyl.studies.sweep.executors import LostRun, SerialExecutor
 
 BOOTSTRAP_SEED = 20261221  # the resampled noise's seed, with each refit's index
 FEWEST_REFITS = 3  # the standard deviation of fewer says next to nothing
+# A quantised signal whose noise level is at most this many times its quantisation noise
+# q/sqrt(12) is resampled by quantising alone (the position's estimate reads 1.15 times it, from
+# the steps of its motion); a noisier one gets white noise at its level, its steps then small
+QUANTISATION_NOISE = 1.5
 
 
 @dataclass(frozen=True)
@@ -46,8 +50,10 @@ class BootstrapJob:
 
 
 def resampled(problem: FitProblem, x: np.ndarray, rng: np.random.Generator) -> list[Experiment]:
-    """Each recording as the model at ``x`` would record it, with new white noise at each
-    signal's noise level; a UserError if the FMU refuses the estimate."""
+    """Each recording as the model at ``x`` would record it: a signal whose noise is its
+    quantisation (data.quantisation_step, QUANTISATION_NOISE) quantised to the same step on a
+    grid drawn anew, any other with new white noise at its noise level; a UserError if the FMU
+    refuses the estimate."""
     experiments = []
     for index, experiment in enumerate(problem.experiments):
         simulated = simulate_job(problem.job(x, index, 0, (index, 0)))
@@ -59,7 +65,14 @@ def resampled(problem: FitProblem, x: np.ndarray, rng: np.random.Generator) -> l
             # the first sample only guesses the refit's initial state (its residual is not fitted)
             first = start.get(f"{name}_start", simulated[name][0])
             clean = np.concatenate([[first], simulated[name]])
-            measured[name] = clean + problem.noise[index][name] * rng.standard_normal(len(clean))
+            q = quantisation_step(experiment.measured[name])
+            level = problem.noise[index][name]
+            if q is not None and level <= QUANTISATION_NOISE * q / math.sqrt(12.0):
+                # the sensor's reading: its error held while the signal rests, as in the recording
+                grid = q * rng.uniform()
+                measured[name] = q * np.floor((clean - grid) / q + 0.5) + grid
+            else:
+                measured[name] = clean + level * rng.standard_normal(len(clean))
         experiments.append(Experiment(experiment.name, experiment.path, experiment.step,
                                       experiment.U, experiment.F_d, measured))
     return experiments

@@ -149,6 +149,19 @@ def noise_level(samples: np.ndarray, order: int = DIFFERENCE_ORDER) -> float:
     return float(steps.min()) / math.sqrt(12.0) if len(steps) else 0.0
 
 
+def quantisation_step(samples: np.ndarray) -> float | None:
+    """q when every change between two samples is a whole number of steps q, the smallest change
+    (within 1e-6 of a step: a quantised sensor written in decimals), else None (noise of
+    continuous values, or a signal that never changes)."""
+    samples = np.asarray(samples, dtype=float)
+    steps = np.abs(np.diff(samples))
+    steps = steps[steps > 1e-9 * float(np.ptp(samples))]
+    if not len(steps):
+        return None
+    q = float(steps.min())
+    return q if np.all(np.abs(steps / q - np.round(steps / q)) < 1e-6) else None
+
+
 def noise_levels(experiments: list[Experiment], given: dict[str, float]) -> list[dict[str, float]]:
     """Each experiment's noise level per signal: ``given`` (by signal name) where it says, else
     estimated (noise_level); a UserError for a signal whose level comes out 0 (it never moves)."""
