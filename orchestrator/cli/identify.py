@@ -14,8 +14,8 @@ from hydrocyl.studies.identification.data import FITTED_SIGNALS, noise_levels, r
 from hydrocyl.studies.identification.fit import (FIT_RTOL, SHOOTING_SIGNALS, FitProblem,
                                                  check_fitted)
 from hydrocyl.models.parameters import default_parameters
-from hydrocyl.studies.identification.report import (friction_model_name, interval_text, plot_fit,
-                                                    summary, write_scenario, write_summary)
+from hydrocyl.studies.identification.report import (INTERVALS_CHECKED, friction_model_name, interval_text,
+                                                    plot_fit, summary, write_scenario, write_summary)
 from hydrocyl.studies.identification.bootstrap import bootstrap, check_bootstrap, with_bootstrap
 from hydrocyl.studies.identification.starts import fit_from_starts
 from hydrocyl.studies.identification.uncertainty import analyse
@@ -211,9 +211,11 @@ def main(args) -> int:
     print(f"  residuals: {verdict}: worst {worst['experiment']} {worst['signal']}, RMS "
           f"{worst['rms_over_noise']:.3g} times its noise (limit {structure['limit']:g})")
     if not info["intervals_checked"]:
-        print(f"  note: the intervals ({intervals['method']}) are not checked for the "
-              f"{friction_model_name(fixed)} friction model by hydrocyl identify-study's Monte Carlo "
-              "(docs/identification.md)")
+        model = friction_model_name(fixed)
+        starts = INTERVALS_CHECKED.get((model, intervals["method"]))
+        print(f"  note: the intervals ({intervals['method']}) are not checked for the {model} friction "
+              "model by hydrocyl identify-study's Monte Carlo" + (f" with fewer than {starts} starts (--starts)"
+                                                                  if starts else "") + " (docs/identification.md)")
     print(f"wrote {write_summary(info, out)}, {write_scenario(info, out)}")
     if not args.no_plot:
         print("wrote " + ", ".join(str(p) for p in plot_fit(outcome, out)))

@@ -18,6 +18,7 @@ from hydrocyl.studies.identification.bootstrap import BootstrapJob, Refit, boots
 from hydrocyl.studies.identification.coverage import problem_of, synthetic_experiments
 from hydrocyl.studies.identification.data import quantisation_step
 from hydrocyl.studies.identification.fit import INITIAL_SIGNAL, FitFailed, Fitter, simulate_job
+from hydrocyl.studies.identification.report import summary
 from hydrocyl.studies.identification.uncertainty import analyse
 from hydrocyl.studies.sweep.executors import SerialExecutor
 from support import fmu_path
@@ -149,3 +150,16 @@ def test_identify_keeps_the_fit_when_the_bootstrap_gives_no_intervals(tmp_path, 
     assert info["intervals"] == {"method": "jacobian", "bootstrap_failed": why}
     assert all("ci95_jacobian" not in entry for entry in info["parameters"].values())
     assert f"  {why}: the intervals are the Jacobian's" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("model, method, starts, checked", [
+    (0.0, "jacobian", 1, True), (0.0, "bootstrap", 4, False),
+    (1.0, "jacobian", 4, False), (1.0, "bootstrap", 3, False), (1.0, "bootstrap", 4, True)])
+def test_intervals_are_checked_for_the_model_method_and_starts_the_monte_carlo_had(fitted, model, method,
+                                                                                   starts, checked):
+    analysis = analyse(fitted)
+    analysis["intervals"] = {"method": method}
+    endings = [{"start": {}, "cost": 1.0}] * starts
+    info = summary(fitted, analysis, "serial", {"friction_model": model}, endings)
+    assert info["intervals_checked"] is checked
+    assert ("starts" in info) == (starts > 1)

@@ -5,11 +5,12 @@ The Jacobian's intervals assume a cost that is smooth on the scale of the interv
 friction model's is not (docs/identification.md): its fits end at minima of a rough cost, and
 their Jacobian intervals are several times too narrow. The bootstrap measures the scatter of the
 whole fit instead: N times, each recording is made anew as the fitted model would record it (its
-outputs simulated at the estimate with the recorded inputs, from the estimated initial state, plus
-white noise at each signal's noise level, seeded with (BOOTSTRAP_SEED, i)), and fitted again as
-the fit itself was: from the same start, the initial states guessed from the first samples. A
-refit the structure check flags is left out and counted, as a user would reject such a fit. An
-unknown's interval is its estimate +- t s in the fit's own scale (a parameter's logarithm, a
+outputs simulated at the estimate with the recorded inputs, from the estimated initial state, read
+as the sensors read: quantised on a grid drawn anew where the recording's noise is its
+quantisation, else with white noise at the signal's noise level; seeded with (BOOTSTRAP_SEED, i)),
+and fitted again as the fit itself was: from the same start, the initial states guessed from the
+first samples. A refit the structure check flags is left out and counted, as a user would reject
+such a fit. An unknown's interval is its estimate +- t s in the fit's own scale (a parameter's logarithm, a
 state's offset), with s the standard deviation of the kept refits and t Student's 0.975 quantile
 for their number less one, so that a few refits give a wider interval.
 

@@ -19,7 +19,7 @@ identified.json::
 each entry has the Jacobian's as ``ci95_jacobian`` too); ``bootstrap_failed`` says why a bootstrap
 asked for gave none. ``intervals_checked`` says whether
 hydrocyl identify-study's Monte Carlo found such intervals honest for the fit's friction model
-(INTERVALS_CHECKED).
+with as many starts (INTERVALS_CHECKED).
 """
 from __future__ import annotations
 
@@ -45,8 +45,9 @@ SCENARIO_NAME = "identified.toml"
 SCENARIO_BASE = "fig1"
 SCALES = {"p_A": (1e-5, "bar"), "p_B": (1e-5, "bar"), "y": (1e3, "mm")}
 # The friction models and interval methods whose intervals the Monte Carlo of hydrocyl
-# identify-study found to cover the truth about 95 % of the time (docs/identification.md).
-INTERVALS_CHECKED = {("LuGre", "jacobian")}
+# identify-study found to cover the truth about 95 % of the time (docs/identification.md), with
+# the starts of each of its fits: a fit from fewer can end in a pit the Monte Carlo's did not.
+INTERVALS_CHECKED = {("LuGre", "jacobian"): 1, ("Stribeck", "bootstrap"): 4}
 
 
 def friction_model_name(fixed: dict) -> str:
@@ -69,7 +70,8 @@ def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict, end
             segments.setdefault(problem.experiments[unknown.experiment].name, {})[label] = entry
         else:
             initial[problem.experiments[unknown.experiment].name][unknown.name] = entry
-    checked = (friction_model_name(fixed), analysis["intervals"]["method"]) in INTERVALS_CHECKED
+    starts = INTERVALS_CHECKED.get((friction_model_name(fixed), analysis["intervals"]["method"]))
+    checked = starts is not None and max(len(endings), 1) >= starts
     return {"parameters": parameters, "initial_states": initial,
             "correlation": {"names": analysis["labels"], "matrix": analysis["correlation"]},
             "correlation_limit": CORRELATION_LIMIT,
