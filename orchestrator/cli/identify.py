@@ -213,9 +213,9 @@ def main(args) -> int:
     if not info["intervals_checked"]:
         model = friction_model_name(fixed)
         starts = INTERVALS_CHECKED.get((model, intervals["method"]))
+        fewer = f" with fewer than {starts} starts (--starts)" if starts else ""
         print(f"  note: the intervals ({intervals['method']}) are not checked for the {model} friction "
-              "model by hydrocyl identify-study's Monte Carlo" + (f" with fewer than {starts} starts (--starts)"
-                                                                  if starts else "") + " (docs/identification.md)")
+              f"model by hydrocyl identify-study's Monte Carlo{fewer} (docs/identification.md)")
     print(f"wrote {write_summary(info, out)}, {write_scenario(info, out)}")
     if not args.no_plot:
         print("wrote " + ", ".join(str(p) for p in plot_fit(outcome, out)))
