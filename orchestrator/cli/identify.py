@@ -14,8 +14,9 @@ from hydrocyl.studies.identification.data import FITTED_SIGNALS, noise_levels, r
 from hydrocyl.studies.identification.fit import (FIT_RTOL, SHOOTING_SIGNALS, FitProblem,
                                                  check_fitted)
 from hydrocyl.models.parameters import default_parameters
-from hydrocyl.studies.identification.report import (INTERVALS_CHECKED, friction_model_name, interval_text,
-                                                    plot_fit, summary, write_scenario, write_summary)
+from hydrocyl.studies.identification.report import (CHECKED_RESIDUAL_LIMIT, INTERVALS_CHECKED,
+                                                    friction_model_name, interval_text, plot_fit, summary,
+                                                    write_scenario, write_summary)
 from hydrocyl.studies.identification.bootstrap import bootstrap, check_bootstrap, with_bootstrap
 from hydrocyl.studies.identification.starts import fit_from_starts
 from hydrocyl.studies.identification.uncertainty import analyse
@@ -213,9 +214,15 @@ def main(args) -> int:
     if not info["intervals_checked"]:
         model = friction_model_name(fixed)
         starts = INTERVALS_CHECKED.get((model, intervals["method"]))
-        fewer = f" with fewer than {starts} starts (--starts)" if starts else ""
-        print(f"  note: the intervals ({intervals['method']}) are not checked for the {model} friction "
-              f"model by hydrocyl identify-study's Monte Carlo{fewer} (docs/identification.md)")
+        if starts and len(endings) >= starts:
+            print(f"  note: the worst residual is {worst['rms_over_noise']:.3g} times its noise, above the "
+                  f"{CHECKED_RESIDUAL_LIMIT:g} the Monte Carlo's fits ended within: the fit may have stopped in "
+                  "a pit of the cost near the truth (more --starts may find a better ending); its intervals "
+                  "are not checked (docs/identification.md)")
+        else:
+            fewer = f" with fewer than {starts} starts (--starts)" if starts else ""
+            print(f"  note: the intervals ({intervals['method']}) are not checked for the {model} friction "
+                  f"model by hydrocyl identify-study's Monte Carlo{fewer} (docs/identification.md)")
     print(f"wrote {write_summary(info, out)}, {write_scenario(info, out)}")
     if not args.no_plot:
         print("wrote " + ", ".join(str(p) for p in plot_fit(outcome, out)))

@@ -18,7 +18,7 @@ from hydrocyl.studies.identification.bootstrap import BootstrapJob, Refit, boots
 from hydrocyl.studies.identification.coverage import problem_of, synthetic_experiments
 from hydrocyl.studies.identification.data import quantisation_step
 from hydrocyl.studies.identification.fit import INITIAL_SIGNAL, FitFailed, Fitter, simulate_job
-from hydrocyl.studies.identification.report import summary
+from hydrocyl.studies.identification.report import CHECKED_RESIDUAL_LIMIT, summary
 from hydrocyl.studies.identification.uncertainty import analyse
 from hydrocyl.studies.sweep.executors import SerialExecutor
 from support import fmu_path
@@ -163,3 +163,7 @@ def test_intervals_are_checked_for_the_model_method_and_starts_the_monte_carlo_h
     info = summary(fitted, analysis, "serial", {"friction_model": model}, endings)
     assert info["intervals_checked"] is checked
     assert ("starts" in info) == (starts > 1)
+    # residuals further above the noise than the Monte Carlo's fits ended: a pit, not checked
+    assert analysis["structure"]["worst"]["rms_over_noise"] <= CHECKED_RESIDUAL_LIMIT
+    analysis["structure"]["worst"]["rms_over_noise"] = 1.01 * CHECKED_RESIDUAL_LIMIT
+    assert summary(fitted, analysis, "serial", {"friction_model": model}, endings)["intervals_checked"] is False

@@ -19,7 +19,8 @@ identified.json::
 each entry has the Jacobian's as ``ci95_jacobian`` too); ``bootstrap_failed`` says why a bootstrap
 asked for gave none. ``intervals_checked`` says whether
 hydrocyl identify-study's Monte Carlo found such intervals honest for the fit's friction model
-with as many starts (INTERVALS_CHECKED).
+with as many starts (INTERVALS_CHECKED), and the fit's residuals are as near the noise as the
+Monte Carlo's were (CHECKED_RESIDUAL_LIMIT).
 """
 from __future__ import annotations
 
@@ -48,6 +49,11 @@ SCALES = {"p_A": (1e-5, "bar"), "p_B": (1e-5, "bar"), "y": (1e3, "mm")}
 # identify-study found to cover the truth about 95 % of the time (docs/identification.md), with
 # the starts of each of its fits: a fit from fewer can end in a pit the Monte Carlo's did not.
 INTERVALS_CHECKED = {("LuGre", "jacobian"): 1, ("Stribeck", "bootstrap"): 4}
+# The worst residual over the noise up to which the Monte Carlos' checks carry over to a fit: its
+# fits at the noise level ended at 1.00 to 1.10 (LuGre's 40 and 11 of the static model's 12);
+# above it a static fit has stopped in a pit of the rough cost (1.18 to 1.29 measured), near the
+# truth but with intervals that miss it (docs/identification.md).
+CHECKED_RESIDUAL_LIMIT = 1.15
 
 
 def friction_model_name(fixed: dict) -> str:
@@ -71,7 +77,8 @@ def summary(outcome: FitOutcome, analysis: dict, executor: str, fixed: dict, end
         else:
             initial[problem.experiments[unknown.experiment].name][unknown.name] = entry
     starts = INTERVALS_CHECKED.get((friction_model_name(fixed), analysis["intervals"]["method"]))
-    checked = starts is not None and max(len(endings), 1) >= starts
+    checked = (starts is not None and max(len(endings), 1) >= starts
+               and analysis["structure"]["worst"]["rms_over_noise"] <= CHECKED_RESIDUAL_LIMIT)
     return {"parameters": parameters, "initial_states": initial,
             "correlation": {"names": analysis["labels"], "matrix": analysis["correlation"]},
             "correlation_limit": CORRELATION_LIMIT,
