@@ -214,7 +214,9 @@ def main(args) -> int:
     if not info["intervals_checked"]:
         model = friction_model_name(fixed)
         starts = INTERVALS_CHECKED.get((model, intervals["method"]))
-        if starts and len(endings) >= starts:
+        if structure["flagged"]:
+            print("  note: the fit is flagged, so its intervals mean nothing and are not checked")
+        elif starts and len(endings) >= starts:
             print(f"  note: the worst residual is {worst['rms_over_noise']:.3g} times its noise, above the "
                   f"{CHECKED_RESIDUAL_LIMIT:g} the Monte Carlo's fits ended within: the fit may have stopped in "
                   "a pit of the cost near the truth (more --starts may find a better ending); its intervals "

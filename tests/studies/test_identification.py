@@ -115,7 +115,7 @@ def _check_schema(info: dict, names, recordings) -> None:
     assert [e["name"] for e in info["experiments"]] == [path.stem for path in recordings]
 
 
-def test_karnopp_data_fitted_with_lugre_is_flagged(tmp_path):
+def test_karnopp_data_fitted_with_lugre_is_flagged(tmp_path, capsys):
     # the documented fit (plant.toml's start, the default 60 evaluations) run to its end on
     # programmes of 0.5 s (the documented 8 s run for minutes): Karnopp's stick cannot be
     # explained by LuGre, the residual stays far above the noise and the report flags it
@@ -125,6 +125,9 @@ def test_karnopp_data_fitted_with_lugre_is_flagged(tmp_path):
     assert all(entry["start"] == default_parameters()[name] for name, entry in info["parameters"].items())
     structure = info["structure"]
     assert structure["flagged"] and structure["worst"]["rms_over_noise"] > 3 * structure["limit"]
+    # a flagged fit's intervals are about the wrong model: not marked checked, and the report says so
+    assert info["intervals_checked"] is False
+    assert "note: the fit is flagged, so its intervals mean nothing and are not checked" in capsys.readouterr().out
 
 
 def test_the_quantisation_step_of_a_quantised_signal_and_none_of_noise():
