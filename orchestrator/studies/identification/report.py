@@ -51,7 +51,7 @@ SCALES = {"p_A": (1e-5, "bar"), "p_B": (1e-5, "bar"), "y": (1e3, "mm")}
 INTERVALS_CHECKED = {("LuGre", "jacobian"): 1, ("Stribeck", "bootstrap"): 4}
 # The worst residual over the noise up to which the Monte Carlos' checks carry over to a fit: its
 # fits at the noise level ended at 1.00 to 1.10 (LuGre's 40 and 11 of the static model's 12);
-# above it a static fit has stopped in a pit of the rough cost (1.18 to 1.29 measured), near the
+# above it a static fit has stopped in a pit of the rough cost (1.18 to 1.45 measured), near the
 # truth but with intervals that miss it (docs/identification.md).
 CHECKED_RESIDUAL_LIMIT = 1.15
 
