@@ -17,6 +17,7 @@ from hydrocyl.studies.identification import bootstrap as bootstrap_module
 from hydrocyl.studies.identification.bootstrap import BootstrapJob, Refit, bootstrap, refit, resampled, with_bootstrap
 from hydrocyl.studies.identification.coverage import problem_of, synthetic_experiments
 from hydrocyl.studies.identification.data import quantisation_step
+from hydrocyl.studies.identification.design import EXAMPLE_CYLINDER
 from hydrocyl.studies.identification.fit import INITIAL_SIGNAL, FitFailed, Fitter, simulate_job
 from hydrocyl.studies.identification.report import CHECKED_RESIDUAL_LIMIT, summary
 from hydrocyl.studies.identification.uncertainty import analyse
@@ -121,10 +122,14 @@ def test_identify_writes_the_bootstrap_intervals_and_keeps_the_jacobians(tmp_pat
     data = tmp_path / "data"
     assert cli.main(["experiment", "--out", str(data), "--duration", "0.5", "--fmu", str(fmu_path())]) == 0
     out = tmp_path / "fit"
+    # the recorded cylinder's other values given, so that the fit of these two can explain the data
+    others = [f"{name}={value!r}" for name, value in EXAMPLE_CYLINDER.items() if name not in NAMES]
     assert cli.main(["identify", *map(str, sorted(data.glob("*.csv"))), "--parameters", ",".join(NAMES),
+                     *[arg for setting in others for arg in ("--set", setting)],
                      "--out", str(out), "--bootstrap", "3", "--workers", "2", "--no-plot",
                      "--fmu", str(fmu_path())]) == 0
     info = json.loads((out / "identified.json").read_text())
+    assert not info["structure"]["flagged"]
     assert info["intervals"] == {"method": "bootstrap", "refits": 3, "failed": [], "flagged": 0}
     for entry in info["parameters"].values():
         assert set(entry) == {"value", "ci95", "ci95_jacobian", "unit", "start"}
