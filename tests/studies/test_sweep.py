@@ -229,11 +229,15 @@ def test_interrupted_sweep_keeps_finished_runs_and_resumes_only_the_missing(smok
 
 @needs_fmu
 def test_ctrl_c_on_the_local_pool_keeps_finished_runs(tmp_path):
+    # runs of 12 s, four times fig1's, so that the sweep is still running when this test, polling
+    # the table, sends the SIGINT (with fig1's 3 s, a busy machine once let all 40 finish first)
     spec = write_spec(tmp_path, """
 scenario = "fig1"
 modes = ["fixed", "varying"]
 noisy = true
 metrics = ["position_error_rms_m"]
+[overrides]
+duration = 12.0
 [parameters]
 "noise.seed" = { range = [1, 20, 1] }
 """)
