@@ -69,20 +69,22 @@ def test_lugre_seven_parameters_from_position_and_pressures(tmp_path):
     assert sorted(p.name for p in (tmp_path / "fit").glob("*.png")) == ["dynamic_fit.png", "passes_fit.png"]
 
 
-@pytest.mark.parametrize("seed, starts", [(1, 1), (3, 2)])
-def test_the_static_model_from_passes_faster_than_its_falling_band(tmp_path, capsys, seed, starts):
+@pytest.mark.parametrize("seed, starts, refits", [(1, 1, 0), (3, 2, 4)])
+def test_the_static_model_from_passes_faster_than_its_falling_band(tmp_path, capsys, seed, starts, refits):
     # the static Monte Carlo's case (2 s programmes, STATIC_PASS_SPEEDS) through the command
-    # line: the fit converges, its intervals are marked unchecked, and it ends within 1 % of the
-    # truth or is flagged. Seed 1 from plant.toml's start ends 0.02 % off. Seed 3 from there ends
-    # in a pit 0.13 % off, its position's residual 1.29 times its noise, unflagged (the cost is
-    # rough): its second start ends at the noise level near the truth, at a lower cost, and is kept.
+    # line: the fit converges, its intervals are marked unchecked (fewer starts than the Monte
+    # Carlo's), and it ends within 1 % of the truth or is flagged. Seed 1 from plant.toml's start
+    # ends 0.02 % off. Seed 3 from there ends in a pit 0.13 % off, its position's residual 1.29
+    # times its noise, unflagged (the cost is rough): its second start ends at the noise level
+    # near the truth, at a lower cost, and is kept; its bootstrap's intervals cover the truth.
     speeds = ",".join(f"{v:g}" for v in STATIC_PASS_SPEEDS)
     recordings = experiment(tmp_path, "friction_model=1", extra=("--seed", str(seed), "--pass-speeds", speeds))
     info = identify(tmp_path, recordings, SEVEN, "--set", "friction_model=1", "--workers", "2", "--no-plot",
-                    "--starts", str(starts))
+                    "--starts", str(starts), "--bootstrap", str(refits))
     assert info["converged"] and not info["intervals_checked"]
     printed = capsys.readouterr().out
-    assert "the intervals (jacobian) are not checked for the Stribeck friction model" in printed
+    method = "bootstrap" if refits else "jacobian"
+    assert f"the intervals ({method}) are not checked for the Stribeck friction model" in printed
     errors = {name: abs(info["parameters"][name]["value"] / EXAMPLE_CYLINDER[name] - 1) for name in SEVEN}
     assert info["structure"]["flagged"] or max(errors.values()) < 0.01, errors
     assert ("  start 2: cost " in printed) == (starts > 1) and ("(kept)" in printed) == (starts > 1)
@@ -93,6 +95,12 @@ def test_the_static_model_from_passes_faster_than_its_falling_band(tmp_path, cap
         assert {name: info["parameters"][name]["start"] for name in SEVEN} == second["start"]
         assert info["fmu_runs"] == first["fmu_runs"] + second["fmu_runs"]
         assert max(errors.values()) < 1e-3, errors
+        assert "with fewer than 4 starts (--starts)" in printed
+    if refits:
+        assert info["intervals"]["method"] == "bootstrap"
+        for name in SEVEN:
+            low, high = info["parameters"][name]["ci95"]
+            assert low <= EXAMPLE_CYLINDER[name] <= high, (name, info["parameters"][name])
 
 
 def _check_schema(info: dict, names, recordings) -> None:
