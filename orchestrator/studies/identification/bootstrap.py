@@ -21,7 +21,7 @@ docs/identification.md); refits from the fit's start repeat the whole procedure,
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.stats import t as student_t
@@ -91,8 +91,7 @@ def refit(job: BootstrapJob) -> Refit | str:
     """The refit of resampled data from the fit's start, or why it failed."""
     problem = job.problem
     experiments = resampled(problem, job.x, np.random.default_rng([BOOTSTRAP_SEED, job.index]))
-    again = FitProblem(experiments, problem.names, problem.start, problem.fixed, problem.noise, problem.fmu,
-                       problem.hold, problem.tolerance)
+    again = replace(problem, experiments=experiments)
     try:
         outcome = Fitter(again, SerialExecutor()).fit(job.max_evaluations)
     except FitFailed as error:
